@@ -1,0 +1,207 @@
+"""``ShipCourse-v0``: heading (course) tracking with the Norrbin ship model.
+
+## Description
+A ship's heading ``x1`` (yaw, rad) and yaw rate ``x2`` follow the Norrbin model in the state form
+(3) of Fu et al. (2019), ``x1' = x2``, ``x2' = phi0(t) mu + phi1 x2 + phi2 x2^3 + d(t)``, with the
+rudder angle ``mu`` as the input. The task is to make ``x1`` follow a desired heading ``y_d(t)``.
+The default scenario is the paper's Section IV case: an open-loop-unstable plant (``phi1 = phi2 =
+100``) with finite-time escape, and a rudder gain ``phi0(t) = 1000 (sin(t - 3) + 1.01)`` that dips
+to 10 six times in 40 s (near singularity). Real-ship scenarios (``list_scenarios()``) add
+speed-dependent parameters, rudder limits, a servo, waves, wind and sensor noise.
+
+## Action Space
+``Box(-1, 1, (1,), float32)``. Angle mode (default): the commanded rudder angle as a fraction of
+``rudder_max`` (``info["rudder_max"]``, 50 rad on the paper case, 30 deg on the frigate). Rate mode
+(``action_mode="rate"``): the commanded rudder rate as a fraction of ``rate_action_scale``.
+Actions outside [-1, 1] are clipped; NaN, inf or a wrong shape raise ``ValueError``.
+
+## Observation Space
+``Box(-10, 10, (8,), float32)``; ``H, R, A`` are the scenario's heading, rate and acceleration
+scales (the reference's peaks), so values are of order one. Each entry is clipped to [-10, 10].
+
+| index | observation                                   |
+|-------|-----------------------------------------------|
+| 0     | heading error ``(y - y_d) / H`` (measured)    |
+| 1     | error rate ``(x2 - y_d') / R`` (measured)     |
+| 2     | reference ``y_d / H``                         |
+| 3     | reference rate ``y_d' / R``                   |
+| 4     | reference acceleration ``y_d'' / A``          |
+| 5     | rudder gain ``phi0 / max phi0``               |
+| 6     | applied rudder ``mu / rudder_max``            |
+| 7     | last action                                   |
+
+## Rewards
+``r = s + (1 - s) exp(-(e / sigma)^2) - c (mu / rudder_max)^2`` with the true heading error ``e``,
+``s = 0.1``, ``c = 0.1`` and ``sigma`` per scenario (0.5 rad on the paper case, 5 deg on ships):
+``r`` lies in [0, 1], and the step that crashes earns 0, so crashing never pays.
+
+## Starting State
+The scenario's initial heading and yaw rate (zero on the paper case), rudder at zero; randomized
+variants (``NAME-random``) draw them with the other parameters of the scenario's table.
+
+## Episode End
+Termination: the ship crashes, ``|x2| > crash_yaw_rate`` (10 rad/s on the paper case), detected
+inside the integrator before anything overflows (``info["crashed"] = True``). Truncation: the
+scenario's horizon (40 s on the paper case) for any ``dt``; the env counts its own steps, so it is
+registered without ``max_episode_steps``.
+
+## Arguments
+``gymnasium.make("ShipCourse-v0", scenario="paper", render_mode=None, **overrides)``; overrides
+are scenario parameters (``dt``, ``horizon``, ``substeps``, ``rudder_max``, ``phi0_level``,
+``ref_amplitude_scale``, ``model_error``, ``action_mode``, ...), validated with a ``ValueError``
+naming the field and its allowed range.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+
+from .batch import (
+    C_GAIN1, C_GAIN2, C_PHI1, C_PHI2, C_RUDDER_MAX, M_ERROR, M_ERROR_TRUE, M_PHI0, M_PHI0_DOT, M_RATE, M_REF,
+    M_REF1, M_REF2, M_REF3, M_REWARD, M_YAW, OBS_BOUND, OBS_SIZE, ShipBatch,
+)
+from .dynamics import RUDDER, YAW, YAW_RATE
+from .scenarios import Scenario, apply_overrides, make_scenario, sample
+
+RESET_OPTION_KEYS = ("initial_yaw", "initial_yaw_rate", "model_error")
+
+
+def validate_action(action: Any, n: int | None = None) -> np.ndarray:
+    """Return ``action`` as float64 clipped to [-1, 1]; raise ``ValueError`` for bad input."""
+    expected = (1,) if n is None else (n, 1)
+    try:
+        arr = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action={action!r}: must be numeric with shape {expected}") from None
+    if n is None and arr.shape not in ((1,), ()):
+        raise ValueError(f"action has shape {arr.shape}: expected {expected}")
+    if n is not None and arr.shape not in ((n, 1), (n,)):
+        raise ValueError(f"actions have shape {arr.shape}: expected {expected}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"action={action!r}: must be finite (no NaN or inf)")
+    return np.clip(arr.reshape(-1), -1.0, 1.0)
+
+
+def info_from_batch(batch: ShipBatch, i: int) -> dict[str, Any]:
+    """The ``info`` dict of ship ``i`` (floats): the model quantities the paper's controllers use."""
+    m = batch.measured[i]
+    p = batch.params[i]
+    s = batch.state[i]
+    crashed = bool(batch.crashed[i])
+    return {
+        "t": float(batch.t[i]),
+        "yaw": float(m[M_YAW]),
+        "yaw_rate": float(m[M_RATE]),
+        "yaw_ref": float(m[M_REF]),
+        "yaw_ref_dot": float(m[M_REF1]),
+        "yaw_ref_ddot": float(m[M_REF2]),
+        "yaw_ref_dddot": float(m[M_REF3]),
+        "error": float(m[M_ERROR]),
+        "rudder": float(s[RUDDER]),
+        "phi0": float(m[M_PHI0]),
+        "phi0_dot": float(m[M_PHI0_DOT]),
+        "phi1": float(p[C_PHI1]),
+        "phi2": float(p[C_PHI2]),
+        "rudder_max": float(p[C_RUDDER_MAX]),
+        "crashed": crashed,
+        # Beyond the contract: truth for metrics, and what the plant really used.
+        "yaw_true": float(s[YAW]),
+        "yaw_rate_true": float(s[YAW_RATE]),
+        "error_true": float(m[M_ERROR_TRUE]),
+        "reward": float(m[M_REWARD]),
+        "action": float(batch.last_action[i]),
+        "crash_time": float(batch.crash_time[i]) if crashed else float("nan"),
+        "plant_phi1": float(p[C_PHI1] * p[C_GAIN1]),
+        "plant_phi2": float(p[C_PHI2] * p[C_GAIN2]),
+        "step": int(batch.steps[i]),
+    }
+
+
+class ShipCourseEnv(gym.Env):
+    """Ship heading tracking on the Norrbin model; see the module docstring for the tables."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+
+    def __init__(self, scenario: str = "paper", render_mode: str | None = None, **overrides: Any):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode={render_mode!r}: allowed {self.metadata['render_modes']} or None"
+            )
+        self.scenario: Scenario = make_scenario(scenario, **overrides)
+        self.render_mode = render_mode
+        self.dt = self.scenario.dt
+        self.horizon = self.scenario.horizon
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(OBS_SIZE,), dtype=np.float32)
+        self._batch = ShipBatch(1, self.dt, self.scenario.substeps, self.scenario.action_mode == "rate")
+        self._episode: Scenario | None = None
+        self._done = True
+        self._renderer = None
+        self._history: list[tuple[float, float, float, float]] = []
+
+    @property
+    def episode_scenario(self) -> Scenario | None:
+        """The scenario of the current episode (randomized parameters drawn)."""
+        return self._episode
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        episode = sample(self.scenario, self.np_random)
+        if options:
+            unknown = set(options) - set(RESET_OPTION_KEYS)
+            if unknown:
+                raise ValueError(
+                    f"unknown reset option(s) {sorted(unknown)}; allowed: {list(RESET_OPTION_KEYS)}"
+                )
+            episode = apply_overrides(episode, dict(options))
+        self._episode = episode
+        self._batch.reset_row(0, episode, self.np_random)
+        self._done = False
+        self._history.clear()
+        info = info_from_batch(self._batch, 0)
+        self._record(info)
+        if self.render_mode == "human":
+            self.render()
+        return self._batch.obs[0].astype(np.float32), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._episode is None or self._done:
+            raise ResetNeeded("call reset() before step() (and after an episode ends)")
+        a = validate_action(action)
+        batch = self._batch
+        batch.step(a, [self.np_random])
+        terminated = bool(batch.crashed[0])
+        truncated = bool(batch.steps[0] >= batch.n_steps[0]) and not terminated
+        self._done = terminated or truncated
+        info = info_from_batch(batch, 0)
+        self._record(info)
+        if self.render_mode == "human":
+            self.render()
+        return (batch.obs[0].astype(np.float32), float(batch.measured[0, M_REWARD]), terminated,
+                truncated, info)
+
+    def _record(self, info: dict[str, Any]) -> None:
+        if self.render_mode is not None:
+            self._history.append((info["t"], info["yaw_true"], info["yaw_ref"], info["rudder"]))
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        from .render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.render_mode, self.scenario)
+        return self._renderer.draw(self._history, self._batch.params[0, C_RUDDER_MAX])
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

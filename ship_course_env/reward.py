@@ -1,0 +1,29 @@
+"""The one tracking reward, shared by every agent.
+
+``r = s + (1 - s) exp(-(e / sigma)^2) - c (mu / mu_max)^2`` on a step that does not crash, and
+``r = 0`` on the step that crashes. ``e`` is the true heading error (rad), ``mu`` the applied
+rudder, ``s`` the survival bonus (default 0.1), ``c`` the rudder penalty (default 0.1, at most 0.5)
+and ``sigma`` matched to the scenario. With ``c <= s`` every surviving step earns at least
+``s - c >= 0``, so ending an episode by crashing can never pay more than surviving; with the
+defaults ``r`` lies in ``[0, 1]``. The survival term and the wide Gaussian give a learner a signal
+from its first episodes: a ship that only survives earns ``s`` per step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def tracking_reward(error, rudder_fraction, sigma, survival_bonus, rudder_penalty):
+    """Per-step reward for true heading error ``error`` and ``rudder_fraction = mu / mu_max``.
+
+    Works on floats and on numpy arrays (one entry per ship of a vector env).
+    """
+    z = error / sigma
+    track = np.exp(-np.minimum(z * z, 700.0))
+    return survival_bonus + (1.0 - survival_bonus) * track - rudder_penalty * rudder_fraction**2
+
+
+def reward_bounds(survival_bonus: float, rudder_penalty: float) -> tuple[float, float]:
+    """The interval every per-step reward lies in (crash steps give 0)."""
+    return min(0.0, survival_bonus - rudder_penalty), 1.0
