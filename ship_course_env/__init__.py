@@ -10,7 +10,7 @@ from gymnasium.envs.registration import register, registry
 from .env import ShipCourseEnv
 from .scenarios import Scenario, list_scenarios, make_scenario
 
-__all__ = ["ShipCourseEnv", "Scenario", "list_scenarios", "make_scenario"]
+__all__ = ["Scenario", "ShipCourseEnv", "list_scenarios", "make_scenario"]
 __version__ = "0.1.0"
 
 ENV_ID = "ShipCourse-v0"

@@ -24,9 +24,32 @@ from .scenarios import Scenario
 from .schedules import phi0_at
 
 # Float parameter columns.
-(C_GAIN0, C_GAIN1, C_GAIN2, C_PHI1, C_PHI2, C_RUDDER_MAX, C_RATE_LIMIT, C_SERVO, C_RATE_SCALE,
- C_WAVE_OMEGA, C_WAVE_DAMPING, C_WAVE_STD, C_WIND_STD, C_WIND_TC, C_YAW_NOISE, C_RATE_NOISE,
- C_CRASH, C_SIGMA, C_SURVIVAL, C_PENALTY, C_H, C_R, C_A, C_PHI0_SCALE) = range(24)
+(
+    C_GAIN0,
+    C_GAIN1,
+    C_GAIN2,
+    C_PHI1,
+    C_PHI2,
+    C_RUDDER_MAX,
+    C_RATE_LIMIT,
+    C_SERVO,
+    C_RATE_SCALE,
+    C_WAVE_OMEGA,
+    C_WAVE_DAMPING,
+    C_WAVE_STD,
+    C_WIND_STD,
+    C_WIND_TC,
+    C_YAW_NOISE,
+    C_RATE_NOISE,
+    C_CRASH,
+    C_SIGMA,
+    C_SURVIVAL,
+    C_PENALTY,
+    C_H,
+    C_R,
+    C_A,
+    C_PHI0_SCALE,
+) = range(24)
 C_PHI0_PAR = 24
 C_REF_PAR = C_PHI0_PAR + schedules.N_PARAMS
 N_COLUMNS = C_REF_PAR + references.N_PARAMS
@@ -36,8 +59,19 @@ I_PHI0_KIND, I_REF_KIND, I_HAS_NOISE = 0, 1, 2
 OBS_SIZE = 8
 OBS_BOUND = 10.0
 # Measurement columns written by ``measure``.
-(M_YAW, M_RATE, M_REF, M_REF1, M_REF2, M_REF3, M_PHI0, M_PHI0_DOT, M_ERROR, M_ERROR_TRUE,
- M_REWARD) = range(11)
+(
+    M_YAW,
+    M_RATE,
+    M_REF,
+    M_REF1,
+    M_REF2,
+    M_REF3,
+    M_PHI0,
+    M_PHI0_DOT,
+    M_ERROR,
+    M_ERROR_TRUE,
+    M_REWARD,
+) = range(11)
 N_MEASURE = 11
 NOISE_CHUNK = 256
 
@@ -53,9 +87,15 @@ def _step_wind(wind: np.ndarray, params: np.ndarray, noise: np.ndarray, dt: floa
 
 @numba.njit(cache=True)
 def measure(
-    state: np.ndarray, t: np.ndarray, params: np.ndarray, iparams: np.ndarray,
-    noise: np.ndarray, crashed: np.ndarray, last_action: np.ndarray,
-    out: np.ndarray, obs: np.ndarray,
+    state: np.ndarray,
+    t: np.ndarray,
+    params: np.ndarray,
+    iparams: np.ndarray,
+    noise: np.ndarray,
+    crashed: np.ndarray,
+    last_action: np.ndarray,
+    out: np.ndarray,
+    obs: np.ndarray,
 ) -> None:
     """Sensors, reference, ``phi0``, reward and the scaled observation of every ship.
 
@@ -82,8 +122,14 @@ def measure(
         o[M_REWARD] = reward
         h, r, a = p[C_H], p[C_R], p[C_A]
         feats = (
-            (yaw - y) / h, (rate - y1) / r, y / h, y1 / r, y2 / a, phi0 / p[C_PHI0_SCALE],
-            frac, last_action[i],
+            (yaw - y) / h,
+            (rate - y1) / r,
+            y / h,
+            y1 / r,
+            y2 / a,
+            phi0 / p[C_PHI0_SCALE],
+            frac,
+            last_action[i],
         )
         for k in range(OBS_SIZE):
             v = feats[k]
@@ -96,7 +142,12 @@ class ShipBatch:
     """State, parameters and noise of ``n`` ships sharing one ``dt`` and substep count."""
 
     def __init__(self, n: int, dt: float, substeps: int, rate_mode: bool) -> None:
-        self.n, self.dt, self.substeps, self.rate_mode = n, float(dt), int(substeps), bool(rate_mode)
+        self.n, self.dt, self.substeps, self.rate_mode = (
+            n,
+            float(dt),
+            int(substeps),
+            bool(rate_mode),
+        )
         self.state = np.zeros((n, STATE_SIZE))
         self.t = np.zeros(n)
         self.steps = np.zeros(n, dtype=np.int64)
@@ -117,9 +168,16 @@ class ShipBatch:
         # Column views made once: slicing on every step costs more than the integration.
         p = self.params
         self._plant_views = (
-            self.iparams[:, I_PHI0_KIND], p[:, C_PHI0_PAR:C_REF_PAR], p[:, C_GAIN0:C_GAIN2 + 1],
-            p[:, C_PHI1], p[:, C_PHI2], p[:, C_RUDDER_MAX], p[:, C_RATE_LIMIT], p[:, C_SERVO],
-            self.rate_mode, p[:, C_RATE_SCALE],
+            self.iparams[:, I_PHI0_KIND],
+            p[:, C_PHI0_PAR:C_REF_PAR],
+            p[:, C_GAIN0 : C_GAIN2 + 1],
+            p[:, C_PHI1],
+            p[:, C_PHI2],
+            p[:, C_RUDDER_MAX],
+            p[:, C_RATE_LIMIT],
+            p[:, C_SERVO],
+            self.rate_mode,
+            p[:, C_RATE_SCALE],
         )
 
     # ---- episodes -------------------------------------------------------------------------
@@ -133,7 +191,7 @@ class ShipBatch:
         phi0_min, phi0_max = schedule.min_max(scenario.horizon, n=801)
         p = self.params[i]
         p[:] = 0.0
-        p[C_GAIN0:C_GAIN2 + 1] = 1.0 + np.asarray(scenario.model_error)
+        p[C_GAIN0 : C_GAIN2 + 1] = 1.0 + np.asarray(scenario.model_error)
         p[C_PHI1], p[C_PHI2] = phi1, phi2
         p[C_RUDDER_MAX] = scenario.rudder_max
         p[C_RATE_LIMIT] = scenario.rudder_rate_max
@@ -144,25 +202,36 @@ class ShipBatch:
         p[C_RATE_SCALE] = rate_scale
         p[C_WAVE_OMEGA], p[C_WAVE_DAMPING] = scenario.wave_omega, scenario.wave_damping
         p[C_WAVE_STD], p[C_WIND_STD], p[C_WIND_TC] = (
-            scenario.wave_std, scenario.wind_std, scenario.wind_time_constant)
+            scenario.wave_std,
+            scenario.wind_std,
+            scenario.wind_time_constant,
+        )
         p[C_YAW_NOISE], p[C_RATE_NOISE] = scenario.yaw_noise_std, scenario.yaw_rate_noise_std
         p[C_CRASH] = scenario.crash_yaw_rate
         p[C_SIGMA], p[C_SURVIVAL], p[C_PENALTY] = (
-            scenario.reward_sigma, scenario.survival_bonus, scenario.rudder_penalty)
+            scenario.reward_sigma,
+            scenario.survival_bonus,
+            scenario.rudder_penalty,
+        )
         p[C_H], p[C_R], p[C_A] = h, r, a
         p[C_PHI0_SCALE] = max(abs(phi0_max), abs(phi0_min), 1e-12)
         p[C_PHI0_PAR:C_REF_PAR] = schedule.params()
         p[C_REF_PAR:] = path.params()
-        has_noise = (scenario.wave_std > 0 or scenario.wind_std > 0
-                     or scenario.yaw_noise_std > 0 or scenario.yaw_rate_noise_std > 0)
+        has_noise = (
+            scenario.wave_std > 0
+            or scenario.wind_std > 0
+            or scenario.yaw_noise_std > 0
+            or scenario.yaw_rate_noise_std > 0
+        )
         self.iparams[i] = schedule.kind, path.kind, int(has_noise)
         self.state[i] = 0.0
         self.state[i, YAW] = scenario.initial_yaw
         self.state[i, YAW_RATE] = scenario.initial_yaw_rate
         self.wind[i] = 0.0
         if scenario.wave_std > 0:
-            pos, vel = stationary_wave_state(rng, np.array([scenario.wave_std]),
-                                             np.array([scenario.wave_omega]))
+            pos, vel = stationary_wave_state(
+                rng, np.array([scenario.wave_std]), np.array([scenario.wave_omega])
+            )
             self.state[i, WAVE_POS], self.state[i, WAVE_VEL] = pos[0], vel[0]
         if scenario.wind_std > 0:
             self.wind[i] = scenario.wind_std * rng.standard_normal()
@@ -175,9 +244,17 @@ class ShipBatch:
         self._noise_next[i] = NOISE_CHUNK
         self.scenarios[i] = scenario
         self._draw_noise_row(i, rng)
-        measure(self.state[i:i + 1], self.t[i:i + 1], self.params[i:i + 1], self.iparams[i:i + 1],
-                self.noise[i:i + 1], self.crashed[i:i + 1], self.last_action[i:i + 1],
-                self.measured[i:i + 1], self.obs[i:i + 1])
+        measure(
+            self.state[i : i + 1],
+            self.t[i : i + 1],
+            self.params[i : i + 1],
+            self.iparams[i : i + 1],
+            self.noise[i : i + 1],
+            self.crashed[i : i + 1],
+            self.last_action[i : i + 1],
+            self.measured[i : i + 1],
+            self.obs[i : i + 1],
+        )
 
     def _draw_noise_row(self, i: int, rng: np.random.Generator) -> None:
         if not self.iparams[i, I_HAS_NOISE]:
@@ -199,17 +276,39 @@ class ShipBatch:
         if noisy.size:
             _step_wind(self.wind, self.params, self.noise, self.dt)
             p = self.params
-            gain = wave_input_gain(p[:, C_WAVE_STD], p[:, C_WAVE_OMEGA], p[:, C_WAVE_DAMPING], self.dt)
+            gain = wave_input_gain(
+                p[:, C_WAVE_STD], p[:, C_WAVE_OMEGA], p[:, C_WAVE_DAMPING], self.dt
+            )
             self.wave_input[:] = gain * self.noise[:, 0]
-        advance(self.state, self.t, self.dt, self.substeps, self.last_action, *self._plant_views,
-                self.wind, self.params[:, C_WAVE_OMEGA], self.params[:, C_WAVE_DAMPING],
-                self.wave_input, self.params[:, C_CRASH], self.crash_time)
+        advance(
+            self.state,
+            self.t,
+            self.dt,
+            self.substeps,
+            self.last_action,
+            *self._plant_views,
+            self.wind,
+            self.params[:, C_WAVE_OMEGA],
+            self.params[:, C_WAVE_DAMPING],
+            self.wave_input,
+            self.params[:, C_CRASH],
+            self.crash_time,
+        )
         crashed_now = ~np.isnan(self.crash_time)
         self.crashed |= crashed_now
         self.steps += 1
         self.t = np.where(crashed_now, self.crash_time, self.steps * self.dt)
-        measure(self.state, self.t, self.params, self.iparams, self.noise, self.crashed,
-                self.last_action, self.measured, self.obs)
+        measure(
+            self.state,
+            self.t,
+            self.params,
+            self.iparams,
+            self.noise,
+            self.crashed,
+            self.last_action,
+            self.measured,
+            self.obs,
+        )
 
     def terminated(self) -> np.ndarray:
         return self.crashed.copy()

@@ -18,7 +18,9 @@ import math
 import numpy as np
 
 
-def wave_input_gain(wave_std: np.ndarray, wave_omega: np.ndarray, wave_damping: np.ndarray, dt: float) -> np.ndarray:
+def wave_input_gain(
+    wave_std: np.ndarray, wave_omega: np.ndarray, wave_damping: np.ndarray, dt: float
+) -> np.ndarray:
     """Gain on a standard normal sample that gives the filter a held white-noise input over ``dt``."""
     return wave_std * np.sqrt(4.0 * wave_damping * wave_omega) / math.sqrt(dt)
 
@@ -38,8 +40,14 @@ def stationary_wave_state(
 
 
 def wind_step(
-    rng: np.random.Generator, bias: np.ndarray, wind_std: np.ndarray, time_constant: np.ndarray, dt: float
+    rng: np.random.Generator,
+    bias: np.ndarray,
+    wind_std: np.ndarray,
+    time_constant: np.ndarray,
+    dt: float,
 ) -> np.ndarray:
     """Exact one-step update of the Gauss-Markov bias ``b' = -b/T + w`` over ``dt``."""
     decay = np.exp(-dt / time_constant)
-    return decay * bias + wind_std * np.sqrt(1.0 - decay * decay) * rng.standard_normal(np.shape(bias))
+    return decay * bias + wind_std * np.sqrt(1.0 - decay * decay) * rng.standard_normal(
+        np.shape(bias)
+    )

@@ -54,7 +54,11 @@ def servo_rate(rudder: float, target: float, servo_tau: float, rate_limit: float
 
 @numba.njit(cache=True, inline="always")
 def rudder_target(
-    action: float, rudder0: float, rudder_max: float, rate_mode: bool, rate_scale: float,
+    action: float,
+    rudder0: float,
+    rudder_max: float,
+    rate_mode: bool,
+    rate_scale: float,
     rate_limit: float,
 ) -> float:
     """Angle mode: the commanded angle ``clip(action * rudder_max)``. Rate mode: the commanded rate."""
@@ -65,8 +69,13 @@ def rudder_target(
 
 @numba.njit(cache=True, inline="always")
 def rudder_at(
-    tau: float, rudder0: float, target: float, rudder_max: float, servo_tau: float,
-    rate_limit: float, rate_mode: bool,
+    tau: float,
+    rudder0: float,
+    target: float,
+    rudder_max: float,
+    servo_tau: float,
+    rate_limit: float,
+    rate_mode: bool,
 ) -> float:
     """Exact rudder angle ``tau`` seconds into a control interval with the command held.
 
@@ -95,9 +104,20 @@ def rudder_at(
 
 @numba.njit(cache=True, inline="always")
 def _derivatives(
-    t: float, yaw_rate: float, wave_pos: float, wave_vel: float, rudder: float,
-    phi0_kind: int, phi0_par: np.ndarray, gain_phi0: float, phi1: float, phi2: float,
-    wind: float, wave_omega: float, wave_damping: float, wave_input: float,
+    t: float,
+    yaw_rate: float,
+    wave_pos: float,
+    wave_vel: float,
+    rudder: float,
+    phi0_kind: int,
+    phi0_par: np.ndarray,
+    gain_phi0: float,
+    phi1: float,
+    phi2: float,
+    wind: float,
+    wave_omega: float,
+    wave_damping: float,
+    wave_input: float,
 ) -> tuple[float, float, float, float]:
     phi0 = gain_phi0 * phi0_at(phi0_kind, phi0_par, t)[0]
     acc = yaw_acceleration(yaw_rate, rudder, phi0, phi1, phi2, wind + wave_vel)
@@ -107,10 +127,26 @@ def _derivatives(
 
 @numba.njit(cache=True)
 def advance_one(
-    state: np.ndarray, t0: float, dt: float, substeps: int, action: float,
-    phi0_kind: int, phi0_par: np.ndarray, plant_gain: np.ndarray, phi1: float, phi2: float,
-    rudder_max: float, rate_limit: float, servo_tau: float, rate_mode: bool, rate_scale: float,
-    wind: float, wave_omega: float, wave_damping: float, wave_input: float, crash_rate: float,
+    state: np.ndarray,
+    t0: float,
+    dt: float,
+    substeps: int,
+    action: float,
+    phi0_kind: int,
+    phi0_par: np.ndarray,
+    plant_gain: np.ndarray,
+    phi1: float,
+    phi2: float,
+    rudder_max: float,
+    rate_limit: float,
+    servo_tau: float,
+    rate_mode: bool,
+    rate_scale: float,
+    wind: float,
+    wave_omega: float,
+    wave_damping: float,
+    wave_input: float,
+    crash_rate: float,
 ) -> float:
     """Advance one ship by ``dt`` in place; return the crash time, or NaN if it did not crash.
 
@@ -128,19 +164,74 @@ def advance_one(
         tau = k * h
         t = t0 + tau
         mu_a = rudder_at(tau, rudder0, target, rudder_max, servo_tau, rate_limit, rate_mode)
-        mu_b = rudder_at(tau + 0.5 * h, rudder0, target, rudder_max, servo_tau, rate_limit, rate_mode)
+        mu_b = rudder_at(
+            tau + 0.5 * h, rudder0, target, rudder_max, servo_tau, rate_limit, rate_mode
+        )
         mu_c = rudder_at(tau + h, rudder0, target, rudder_max, servo_tau, rate_limit, rate_mode)
-        a1, a2, a3, a4 = _derivatives(t, x2, w1, w2, mu_a, phi0_kind, phi0_par, g0, p1, p2,
-                                      wind, wave_omega, wave_damping, wave_input)
-        b1, b2, b3, b4 = _derivatives(t + 0.5 * h, x2 + 0.5 * h * a2, w1 + 0.5 * h * a3,
-                                      w2 + 0.5 * h * a4, mu_b, phi0_kind, phi0_par, g0, p1, p2,
-                                      wind, wave_omega, wave_damping, wave_input)
-        c1, c2, c3, c4 = _derivatives(t + 0.5 * h, x2 + 0.5 * h * b2, w1 + 0.5 * h * b3,
-                                      w2 + 0.5 * h * b4, mu_b, phi0_kind, phi0_par, g0, p1, p2,
-                                      wind, wave_omega, wave_damping, wave_input)
-        d1, d2, d3, d4 = _derivatives(t + h, x2 + h * c2, w1 + h * c3, w2 + h * c4, mu_c,
-                                      phi0_kind, phi0_par, g0, p1, p2,
-                                      wind, wave_omega, wave_damping, wave_input)
+        a1, a2, a3, a4 = _derivatives(
+            t,
+            x2,
+            w1,
+            w2,
+            mu_a,
+            phi0_kind,
+            phi0_par,
+            g0,
+            p1,
+            p2,
+            wind,
+            wave_omega,
+            wave_damping,
+            wave_input,
+        )
+        b1, b2, b3, b4 = _derivatives(
+            t + 0.5 * h,
+            x2 + 0.5 * h * a2,
+            w1 + 0.5 * h * a3,
+            w2 + 0.5 * h * a4,
+            mu_b,
+            phi0_kind,
+            phi0_par,
+            g0,
+            p1,
+            p2,
+            wind,
+            wave_omega,
+            wave_damping,
+            wave_input,
+        )
+        c1, c2, c3, c4 = _derivatives(
+            t + 0.5 * h,
+            x2 + 0.5 * h * b2,
+            w1 + 0.5 * h * b3,
+            w2 + 0.5 * h * b4,
+            mu_b,
+            phi0_kind,
+            phi0_par,
+            g0,
+            p1,
+            p2,
+            wind,
+            wave_omega,
+            wave_damping,
+            wave_input,
+        )
+        d1, d2, d3, d4 = _derivatives(
+            t + h,
+            x2 + h * c2,
+            w1 + h * c3,
+            w2 + h * c4,
+            mu_c,
+            phi0_kind,
+            phi0_par,
+            g0,
+            p1,
+            p2,
+            wind,
+            wave_omega,
+            wave_damping,
+            wave_input,
+        )
         n1 = x1 + h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
         n2 = x2 + h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
         if not (math.isfinite(n1) and math.isfinite(n2)) or abs(n2) > crash_rate:
@@ -157,17 +248,49 @@ def advance_one(
 
 @numba.njit(cache=True)
 def advance(
-    state: np.ndarray, t0: np.ndarray, dt: float, substeps: int, action: np.ndarray,
-    phi0_kind: np.ndarray, phi0_par: np.ndarray, plant_gain: np.ndarray, phi1: np.ndarray,
-    phi2: np.ndarray, rudder_max: np.ndarray, rate_limit: np.ndarray, servo_tau: np.ndarray,
-    rate_mode: bool, rate_scale: np.ndarray, wind: np.ndarray, wave_omega: np.ndarray,
-    wave_damping: np.ndarray, wave_input: np.ndarray, crash_rate: np.ndarray,
+    state: np.ndarray,
+    t0: np.ndarray,
+    dt: float,
+    substeps: int,
+    action: np.ndarray,
+    phi0_kind: np.ndarray,
+    phi0_par: np.ndarray,
+    plant_gain: np.ndarray,
+    phi1: np.ndarray,
+    phi2: np.ndarray,
+    rudder_max: np.ndarray,
+    rate_limit: np.ndarray,
+    servo_tau: np.ndarray,
+    rate_mode: bool,
+    rate_scale: np.ndarray,
+    wind: np.ndarray,
+    wave_omega: np.ndarray,
+    wave_damping: np.ndarray,
+    wave_input: np.ndarray,
+    crash_rate: np.ndarray,
     crash_time: np.ndarray,
 ) -> None:
     """Advance a batch of ships (row ``i`` of every array) by ``dt``; write crash times (or NaN)."""
     for i in range(state.shape[0]):
         crash_time[i] = advance_one(
-            state[i], t0[i], dt, substeps, action[i], phi0_kind[i], phi0_par[i], plant_gain[i],
-            phi1[i], phi2[i], rudder_max[i], rate_limit[i], servo_tau[i], rate_mode,
-            rate_scale[i], wind[i], wave_omega[i], wave_damping[i], wave_input[i], crash_rate[i],
+            state[i],
+            t0[i],
+            dt,
+            substeps,
+            action[i],
+            phi0_kind[i],
+            phi0_par[i],
+            plant_gain[i],
+            phi1[i],
+            phi2[i],
+            rudder_max[i],
+            rate_limit[i],
+            servo_tau[i],
+            rate_mode,
+            rate_scale[i],
+            wind[i],
+            wave_omega[i],
+            wave_damping[i],
+            wave_input[i],
+            crash_rate[i],
         )

@@ -54,7 +54,7 @@ naming the field and its allowed range.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -62,8 +62,25 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from .batch import (
-    C_GAIN1, C_GAIN2, C_PHI1, C_PHI2, C_RUDDER_MAX, M_ERROR, M_ERROR_TRUE, M_PHI0, M_PHI0_DOT, M_RATE, M_REF,
-    M_REF1, M_REF2, M_REF3, M_REWARD, M_YAW, OBS_BOUND, OBS_SIZE, ShipBatch,
+    C_GAIN1,
+    C_GAIN2,
+    C_PHI1,
+    C_PHI2,
+    C_RUDDER_MAX,
+    M_ERROR,
+    M_ERROR_TRUE,
+    M_PHI0,
+    M_PHI0_DOT,
+    M_RATE,
+    M_REF,
+    M_REF1,
+    M_REF2,
+    M_REF3,
+    M_REWARD,
+    M_YAW,
+    OBS_BOUND,
+    OBS_SIZE,
+    ShipBatch,
 )
 from .dynamics import RUDDER, YAW, YAW_RATE
 from .scenarios import Scenario, apply_overrides, make_scenario, sample
@@ -93,7 +110,7 @@ def info_from_batch(batch: ShipBatch, i: int) -> dict[str, Any]:
     p = batch.params[i]
     s = batch.state[i]
     crashed = bool(batch.crashed[i])
-    return {
+    info = {
         "t": float(batch.t[i]),
         "yaw": float(m[M_YAW]),
         "yaw_rate": float(m[M_RATE]),
@@ -115,17 +132,19 @@ def info_from_batch(batch: ShipBatch, i: int) -> dict[str, Any]:
         "error_true": float(m[M_ERROR_TRUE]),
         "reward": float(m[M_REWARD]),
         "action": float(batch.last_action[i]),
-        "crash_time": float(batch.crash_time[i]) if crashed else float("nan"),
         "plant_phi1": float(p[C_PHI1] * p[C_GAIN1]),
         "plant_phi2": float(p[C_PHI2] * p[C_GAIN2]),
         "step": int(batch.steps[i]),
     }
+    if crashed:  # only then: info values stay finite (no NaN placeholder)
+        info["crash_time"] = float(batch.crash_time[i])
+    return info
 
 
 class ShipCourseEnv(gym.Env):
     """Ship heading tracking on the Norrbin model; see the module docstring for the tables."""
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
 
     def __init__(self, scenario: str = "paper", render_mode: str | None = None, **overrides: Any):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -137,12 +156,21 @@ class ShipCourseEnv(gym.Env):
         self.dt = self.scenario.dt
         self.horizon = self.scenario.horizon
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(OBS_SIZE,), dtype=np.float32)
-        self._batch = ShipBatch(1, self.dt, self.scenario.substeps, self.scenario.action_mode == "rate")
+        self.observation_space = spaces.Box(
+            -OBS_BOUND, OBS_BOUND, shape=(OBS_SIZE,), dtype=np.float32
+        )
+        self._batch = ShipBatch(
+            1, self.dt, self.scenario.substeps, self.scenario.action_mode == "rate"
+        )
         self._episode: Scenario | None = None
         self._done = True
         self._renderer = None
         self._history: list[tuple[float, float, float, float]] = []
+
+    @property
+    def batch(self) -> ShipBatch:
+        """The underlying batch of one ship (state, parameters, disturbance inputs)."""
+        return self._batch
 
     @property
     def episode_scenario(self) -> Scenario | None:
@@ -184,8 +212,13 @@ class ShipCourseEnv(gym.Env):
         self._record(info)
         if self.render_mode == "human":
             self.render()
-        return (batch.obs[0].astype(np.float32), float(batch.measured[0, M_REWARD]), terminated,
-                truncated, info)
+        return (
+            batch.obs[0].astype(np.float32),
+            float(batch.measured[0, M_REWARD]),
+            terminated,
+            truncated,
+            info,
+        )
 
     def _record(self, info: dict[str, Any]) -> None:
         if self.render_mode is not None:

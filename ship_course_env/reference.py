@@ -38,12 +38,16 @@ def _rhs_factory(scenario: Scenario, target: float, wind: float, wave_input: flo
     tau, limit = scenario.servo_time_constant, scenario.rudder_rate_max
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        x1, x2, mu, w1, w2 = y
+        _x1, x2, mu, w1, w2 = y
         phi0 = gains[0] * phi0_at(kind, params, t)[0]
         acc = yaw_acceleration(x2, mu, phi0, gains[1] * phi1, gains[2] * phi2, wind + w2)
         if rate_mode:
             # Rudder rate command; the gear stops at the angle limit.
-            mu_dot = 0.0 if (mu >= rudder_max and target > 0) or (mu <= -rudder_max and target < 0) else target
+            mu_dot = (
+                0.0
+                if (mu >= rudder_max and target > 0) or (mu <= -rudder_max and target < 0)
+                else target
+            )
         elif tau == 0.0 and math.isinf(limit):
             mu_dot = 0.0  # the rudder is the command itself (set at the interval start)
         else:
@@ -82,12 +86,16 @@ def simulate_open_loop(
     rate_scale = scenario.rate_action_scale
     if rate_mode and math.isfinite(scenario.rudder_rate_max):
         rate_scale = min(rate_scale, scenario.rudder_rate_max)
-    direct = not rate_mode and scenario.servo_time_constant == 0.0 and math.isinf(
-        scenario.rudder_rate_max)
+    direct = (
+        not rate_mode
+        and scenario.servo_time_constant == 0.0
+        and math.isinf(scenario.rudder_rate_max)
+    )
     ts, states = [0.0], [y.copy()]
     for k in range(n):
-        target = rudder_target(actions[k], y[2], scenario.rudder_max, rate_mode, rate_scale,
-                               scenario.rudder_rate_max)
+        target = rudder_target(
+            actions[k], y[2], scenario.rudder_max, rate_mode, rate_scale, scenario.rudder_rate_max
+        )
         if direct:
             y[2] = target
         rhs = _rhs_factory(scenario, target, wind[k], wave_input[k])

@@ -95,8 +95,10 @@ class MultiSine(ReferencePath):
 
     def params(self) -> np.ndarray:
         p = np.zeros(N_PARAMS)
-        phases = self.phases if len(self.phases) == len(self.amplitudes) else self.phases * len(
-            self.amplitudes
+        phases = (
+            self.phases
+            if len(self.phases) == len(self.amplitudes)
+            else self.phases * len(self.amplitudes)
         )
         for k, (a, w, ph) in enumerate(zip(self.amplitudes, self.omegas, phases)):
             p[3 * k : 3 * k + 3] = a, w, ph

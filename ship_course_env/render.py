@@ -39,17 +39,27 @@ class Renderer:
         self.ax_trace = self.fig.add_axes((0.45, 0.55, 0.52, 0.38))
         self.ax_error = self.fig.add_axes((0.45, 0.1, 0.52, 0.35))
 
-    def draw(self, history: list[tuple[float, float, float, float]], rudder_max: float) -> np.ndarray | None:
+    def draw(
+        self, history: list[tuple[float, float, float, float]], rudder_max: float
+    ) -> np.ndarray | None:
         t, yaw, ref, rudder = (np.array(c) for c in zip(*history)) if history else ([0.0],) * 4
         ax = self.ax_compass
         ax.clear()
         ax.set_theta_zero_location("N")
         ax.set_theta_direction(-1)
         ax.set_yticks([])
-        ax.annotate("", xy=(float(ref[-1]), 1.0), xytext=(0, 0),
-                    arrowprops={"arrowstyle": "->", "color": "tab:orange", "lw": 2})
-        ax.annotate("", xy=(float(yaw[-1]), 0.9), xytext=(0, 0),
-                    arrowprops={"arrowstyle": "-|>", "color": "tab:blue", "lw": 3})
+        ax.annotate(
+            "",
+            xy=(float(ref[-1]), 1.0),
+            xytext=(0, 0),
+            arrowprops={"arrowstyle": "->", "color": "tab:orange", "lw": 2},
+        )
+        ax.annotate(
+            "",
+            xy=(float(yaw[-1]), 0.9),
+            xytext=(0, 0),
+            arrowprops={"arrowstyle": "-|>", "color": "tab:blue", "lw": 3},
+        )
         frac = float(rudder[-1]) / rudder_max
         ax.bar(float(yaw[-1]) + math.pi, 0.3, width=0.6 * frac, bottom=0.0, color="tab:red")
         ax.set_title(f"t = {float(t[-1]):.2f} s   rudder {100 * frac:+.0f}%", fontsize=9)
@@ -59,7 +69,9 @@ class Renderer:
         self.ax_trace.legend(loc="upper right", fontsize=7)
         self.ax_trace.set_ylabel("rad", fontsize=8)
         self.ax_error.clear()
-        self.ax_error.semilogy(t, np.abs(np.asarray(yaw) - np.asarray(ref)) + 1e-16, color="tab:red")
+        self.ax_error.semilogy(
+            t, np.abs(np.asarray(yaw) - np.asarray(ref)) + 1e-16, color="tab:red"
+        )
         self.ax_error.set_ylabel("|error|", fontsize=8)
         self.ax_error.set_xlabel("t (s)", fontsize=8)
         self.fig.canvas.draw()

@@ -50,8 +50,9 @@ class ShipModel:
 
 
 # Van Amerongen (1982) via Fossen's MSS toolbox; valid 5 to 12 m/s (we use 6 to 12, the table).
-FRIGATE = ShipModel("Norrbin frigate", (6.0, 9.0, 12.0), (0.08, 0.18, 0.23), (20.0, 27.0, 21.0),
-                    (0.4, 0.6, 0.3))
+FRIGATE = ShipModel(
+    "Norrbin frigate", (6.0, 9.0, 12.0), (0.08, 0.18, 0.23), (20.0, 27.0, 21.0), (0.4, 0.6, 0.3)
+)
 # Mariner-class cargo ship, first-order Nomoto (no cubic term in the public data).
 MARINER_K, MARINER_T, MARINER_SPEED = 0.185, 107.3, 7.7175
 
@@ -112,12 +113,16 @@ class Scenario:
             return ref
         if isinstance(ref, MultiSine):
             return dataclasses.replace(
-                ref, amplitudes=tuple(a * x for x in ref.amplitudes),
-                omegas=tuple(f * x for x in ref.omegas), bias=a * ref.bias,
+                ref,
+                amplitudes=tuple(a * x for x in ref.amplitudes),
+                omegas=tuple(f * x for x in ref.omegas),
+                bias=a * ref.bias,
             )
         assert isinstance(ref, CourseChanges)
         return dataclasses.replace(
-            ref, headings=tuple(a * x for x in ref.headings), initial=a * ref.initial,
+            ref,
+            headings=tuple(a * x for x in ref.headings),
+            initial=a * ref.initial,
             omega=f * ref.omega,
         )
 
@@ -182,8 +187,12 @@ def _check_number(name: str, value: Any) -> float:
     if integer and int(value) != value:
         raise ValueError(f"{name}={value!r}: must be an integer in {_range_text(name)}")
     v = int(value) if integer else float(value)
-    if math.isnan(v) or v > high or v < low or (low_open and v == low) or (
-        math.isinf(v) and not math.isinf(high)
+    if (
+        math.isnan(v)
+        or v > high
+        or v < low
+        or (low_open and v == low)
+        or (math.isinf(v) and not math.isinf(high))
     ):
         raise ValueError(f"{name}={value!r}: allowed range is {_range_text(name)}")
     return v
@@ -336,22 +345,38 @@ def _frigate_turns() -> Scenario:
         name="frigate-turns",
         description="Norrbin frigate (Van Amerongen 1982) at 9 m/s, four course changes of up to "
         "40 deg, rudder 30 deg / 5 deg/s with a 1 s servo",
-        dt=0.1, horizon=400.0, substeps=5,
-        phi0_schedule=ConstantGain(1.0), ship="frigate", speed=9.0, phi1=0.0, phi2=0.0,
-        reference=_FRIGATE_TURNS, rudder_max=30 * DEG, rudder_rate_max=5 * DEG,
-        servo_time_constant=1.0, rate_action_scale=5 * DEG, crash_yaw_rate=1.0,
-        reward_sigma=5 * DEG, heading_scale=20 * DEG, randomization=_SHIP_RANDOM,
+        dt=0.1,
+        horizon=400.0,
+        substeps=5,
+        phi0_schedule=ConstantGain(1.0),
+        ship="frigate",
+        speed=9.0,
+        phi1=0.0,
+        phi2=0.0,
+        reference=_FRIGATE_TURNS,
+        rudder_max=30 * DEG,
+        rudder_rate_max=5 * DEG,
+        servo_time_constant=1.0,
+        rate_action_scale=5 * DEG,
+        crash_yaw_rate=1.0,
+        reward_sigma=5 * DEG,
+        heading_scale=20 * DEG,
+        randomization=_SHIP_RANDOM,
     )
 
 
 def _frigate_waves() -> Scenario:
     return dataclasses.replace(
-        _frigate_turns(), name="frigate-waves",
+        _frigate_turns(),
+        name="frigate-waves",
         description="frigate-turns with Fossen's wave filter (w0 = 0.8 rad/s, lambda = 0.1), a "
         "Gauss-Markov wind bias and heading/yaw-rate sensor noise",
-        wave_std=3e-4, wind_std=3e-4, wind_time_constant=100.0,
-        yaw_noise_std=0.2 * DEG, yaw_rate_noise_std=0.02 * DEG,
-        randomization=_SHIP_RANDOM + (("wave_std", 1e-4, 5e-4), ("wind_std", 1e-4, 5e-4)),
+        wave_std=3e-4,
+        wind_std=3e-4,
+        wind_time_constant=100.0,
+        yaw_noise_std=0.2 * DEG,
+        yaw_rate_noise_std=0.02 * DEG,
+        randomization=(*_SHIP_RANDOM, ("wave_std", 0.0001, 0.0005), ("wind_std", 0.0001, 0.0005)),
     )
 
 
@@ -361,14 +386,24 @@ def _mariner_slowdown() -> Scenario:
         name="mariner-slowdown",
         description="Mariner cargo ship (K = 0.185, T = 107.3 s at 7.7 m/s) slowing to a tenth of "
         "its speed between 60 and 360 s: Nomoto scaling makes phi0 ~ U^2 fall 100-fold",
-        dt=0.1, horizon=600.0, substeps=5,
+        dt=0.1,
+        horizon=600.0,
+        substeps=5,
         phi0_schedule=SlowDown(value=phi0, speed_ratio=0.1, t_start=60.0, duration=300.0),
-        phi1=-1.0 / MARINER_T, phi2=0.0,
-        reference=CourseChanges(times=(20.0, 200.0, 420.0), headings=(15 * DEG, 0.0, 5 * DEG),
-                                omega=0.05),
-        rudder_max=35 * DEG, rudder_rate_max=2.3 * DEG, servo_time_constant=1.0,
-        rate_action_scale=2.3 * DEG, wind_std=2e-6, wind_time_constant=100.0,
-        crash_yaw_rate=1.0, reward_sigma=5 * DEG, heading_scale=15 * DEG,
+        phi1=-1.0 / MARINER_T,
+        phi2=0.0,
+        reference=CourseChanges(
+            times=(20.0, 200.0, 420.0), headings=(15 * DEG, 0.0, 5 * DEG), omega=0.05
+        ),
+        rudder_max=35 * DEG,
+        rudder_rate_max=2.3 * DEG,
+        servo_time_constant=1.0,
+        rate_action_scale=2.3 * DEG,
+        wind_std=2e-6,
+        wind_time_constant=100.0,
+        crash_yaw_rate=1.0,
+        reward_sigma=5 * DEG,
+        heading_scale=15 * DEG,
         randomization=(
             ("phi0_speed_ratio", 0.08, 0.2),
             ("phi0_t_start", 30.0, 120.0),
