@@ -48,18 +48,11 @@ class Renderer:
         ax.set_theta_zero_location("N")
         ax.set_theta_direction(-1)
         ax.set_yticks([])
-        ax.annotate(
-            "",
-            xy=(float(ref[-1]), 1.0),
-            xytext=(0, 0),
-            arrowprops={"arrowstyle": "->", "color": "tab:orange", "lw": 2},
-        )
-        ax.annotate(
-            "",
-            xy=(float(yaw[-1]), 0.9),
-            xytext=(0, 0),
-            arrowprops={"arrowstyle": "-|>", "color": "tab:blue", "lw": 3},
-        )
+        psi, psi_d = float(yaw[-1]), float(ref[-1])
+        ax.plot([psi_d, psi_d], [0.0, 1.0], color="tab:orange", lw=2)
+        ax.plot([psi, psi], [0.0, 0.9], color="tab:blue", lw=4)
+        ax.plot([psi], [0.9], marker="o", color="tab:blue")
+        ax.set_ylim(0.0, 1.05)
         frac = float(rudder[-1]) / rudder_max
         ax.bar(float(yaw[-1]) + math.pi, 0.3, width=0.6 * frac, bottom=0.0, color="tab:red")
         ax.set_title(f"t = {float(t[-1]):.2f} s   rudder {100 * frac:+.0f}%", fontsize=9)
