@@ -1,0 +1,164 @@
+"""Atomic file writes: a reader sees the old file or the new one, never a half-written one.
+
+The data goes to a temporary file in the destination's own folder (so the final ``os.replace`` is a
+rename on one file system, which POSIX makes atomic), is flushed and fsynced, then renamed over the
+destination; the folder is fsynced too so the rename survives a power cut. A failure at any point
+removes the temporary file and leaves the destination untouched.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO, Any
+
+__all__ = [
+    "atomic_open",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "atomic_write_text",
+    "atomic_write_with",
+    "check_writable_dir",
+]
+
+
+def check_writable_dir(folder: str | os.PathLike[str], *, create: bool = True) -> Path:
+    """Return ``folder`` as a Path after checking that files can be created in it.
+
+    Creates it (with parents) when ``create`` is true. Raises ``ValueError`` naming the path and
+    the reason (not a folder, cannot be created, not writable), so command-line tools can print
+    one clear line instead of a traceback.
+    """
+    path = Path(folder)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"output folder {str(path)!r} exists and is not a folder")
+    if not path.exists():
+        if not create:
+            raise ValueError(f"output folder {str(path)!r} does not exist")
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(
+                f"output folder {str(path)!r} cannot be created: {exc.strerror or exc}"
+            ) from None
+    # os.access ignores some cases (read-only mounts, root); a real probe file is the honest test.
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=path)
+    except OSError as exc:
+        raise ValueError(
+            f"output folder {str(path)!r} is not writable: {exc.strerror or exc}"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
+    return path
+
+
+def _fsync_dir(folder: Path) -> None:
+    # Makes the rename durable; not possible on every platform (e.g. Windows), so best effort.
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_open(
+    path: str | os.PathLike[str], mode: str = "w", *, encoding: str | None = "utf-8"
+) -> Iterator[IO[Any]]:
+    """Open a temporary file next to ``path``; on a clean exit it replaces ``path`` atomically.
+
+    ``mode`` is ``"w"`` (text) or ``"wb"`` (binary). If the body raises, ``path`` is untouched and
+    the temporary file is removed. Usage::
+
+        with atomic_open("results/summary.csv") as f:
+            f.write(text)
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
+    dest = Path(path)
+    folder = dest.parent if str(dest.parent) else Path(".")
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=folder)
+    tmp = Path(tmp_name)
+    try:
+        if mode == "wb":
+            f: IO[Any] = os.fdopen(fd, "wb")
+        else:
+            f = os.fdopen(fd, "w", encoding=encoding, newline="")
+        with f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        # mkstemp creates 0600; give the result the permissions a normal open() would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, dest)
+    except BaseException:
+        # BaseException too: a KeyboardInterrupt mid-write must not leave a stray temp file.
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    _fsync_dir(folder)
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically."""
+    with atomic_open(path, "wb") as f:
+        f.write(data)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str, *, encoding: str = "utf-8") -> None:
+    """Write ``text`` to ``path`` atomically."""
+    with atomic_open(path, "w", encoding=encoding) as f:
+        f.write(text)
+
+
+def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, indent: int | None = 2) -> None:
+    """Serialize ``obj`` as JSON and write it to ``path`` atomically.
+
+    ``allow_nan=False``: a NaN in a results file is a bug upstream, and standard JSON has no NaN,
+    so it raises ``ValueError`` here instead of writing a file other tools cannot read.
+    """
+    text = json.dumps(obj, indent=indent, allow_nan=False, sort_keys=False)
+    atomic_write_text(path, text + "\n")
+
+
+def atomic_write_with(
+    path: str | os.PathLike[str], writer: Callable[[str], object], *, suffix: str = ""
+) -> None:
+    """Atomically produce ``path`` with a library function that writes to a file name.
+
+    For writers that want a path rather than a file object (``model.save``, ``np.savez``,
+    ``fig.savefig``, ``torch.save``): ``writer(tmp_path)`` writes a temporary file in the same
+    folder, which is then fsynced and renamed to ``path``. ``suffix`` is the extension the writer
+    expects on its argument (SB3's ``save`` appends ``.zip`` unless the name already ends with it,
+    so pass ``suffix=".zip"`` there; ``np.savez`` needs ``".npz"``).
+    """
+    dest = Path(path)
+    folder = dest.parent if str(dest.parent) else Path(".")
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=f".tmp{suffix}", dir=folder)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        writer(str(tmp))
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, dest)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    _fsync_dir(folder)
