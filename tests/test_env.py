@@ -39,6 +39,16 @@ def make(scenario: str = "paper", **kwargs):
     return gym.make("ShipCourse-v0", scenario=scenario, **kwargs)
 
 
+def run_zero_rudder(env):
+    """Run one episode with the rudder at zero; return steps, the end flags and the last info."""
+    env.reset(seed=0)
+    steps, terminated, truncated = 0, False, False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(np.zeros(1, np.float32))
+        steps += 1
+    return steps, terminated, truncated, info
+
+
 def test_list_scenarios_has_presets_and_random_variants():
     assert {"paper", "frigate-turns", "frigate-waves", "mariner-slowdown"} <= set(SCENARIOS)
     for name in ("paper", "frigate-turns", "frigate-waves", "mariner-slowdown"):
@@ -125,12 +135,7 @@ def test_full_rudder_paper_episode_crashes_with_finite_observation():
 
 def test_zero_rudder_survives_paper_episode():
     env = make("paper", dt=0.01, substeps=100)
-    env.reset(seed=0)
-    steps, done = 0, False
-    while not done:
-        _, _, terminated, truncated, info = env.step(np.zeros(1, np.float32))
-        steps += 1
-        done = terminated or truncated
+    steps, terminated, truncated, info = run_zero_rudder(env)
     assert truncated and not terminated and steps == 4000
     assert info["t"] == pytest.approx(40.0)
 
@@ -138,12 +143,7 @@ def test_zero_rudder_survives_paper_episode():
 @pytest.mark.parametrize("dt", [0.005, 0.003])
 def test_truncates_at_horizon_for_any_dt(dt):
     env = make("paper", dt=dt, substeps=max(1, round(dt / 1e-4)), horizon=2.0)
-    env.reset(seed=0)
-    steps, done = 0, False
-    while not done:
-        _, _, terminated, truncated, info = env.step(np.zeros(1, np.float32))
-        steps += 1
-        done = terminated or truncated
+    steps, terminated, truncated, info = run_zero_rudder(env)
     assert truncated and steps == math.ceil(2.0 / dt - 1e-9)
     assert info["t"] >= 2.0 - 1e-9
     assert env.unwrapped.dt == dt and env.unwrapped.horizon == 2.0
@@ -184,10 +184,7 @@ def test_slowdown_phi0_falls_two_orders_of_magnitude():
     env = make("mariner-slowdown")
     _, info = env.reset(seed=0)
     first = info["phi0"]
-    done = False
-    while not done:
-        _, _, term, trunc, info = env.step(np.zeros(1, np.float32))
-        done = term or trunc
+    _, _, _, info = run_zero_rudder(env)
     assert first / info["phi0"] == pytest.approx(100.0, rel=1e-9)
 
 
