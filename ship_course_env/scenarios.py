@@ -68,6 +68,7 @@ class Scenario:
     dt: float = 0.001
     horizon: float = 40.0
     substeps: int = 10
+    max_substep: float = 1e-4
     phi0_schedule: Phi0Schedule = field(default_factory=PaperSinusoid)
     phi1: float = 100.0
     phi2: float = 100.0
@@ -150,6 +151,7 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "dt": (0.0, 10.0, True),
     "horizon": (0.0, 1e6, True),
     "substeps": (1, 100_000, False),
+    "max_substep": (0.0, 10.0, True),
     "phi1": (-1e4, 1e4, False),
     "phi2": (-1e4, 1e4, False),
     "speed": (0.0, 100.0, False),
@@ -266,6 +268,11 @@ def apply_overrides(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
             changes["reference"] = dataclasses.replace(scenario.reference, **reference_changes)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"reference override {reference_changes!r}: {exc}") from None
+    if ("dt" in changes or "max_substep" in changes) and "substeps" not in changes:
+        # Keep the internal step (and so the accuracy) when only dt changes.
+        dt = changes.get("dt", scenario.dt)
+        max_substep = changes.get("max_substep", scenario.max_substep)
+        changes["substeps"] = max(1, math.ceil(dt / max_substep - 1e-9))
     result = dataclasses.replace(scenario, **changes)
     _check_consistency(result)
     return result
@@ -348,6 +355,7 @@ def _frigate_turns() -> Scenario:
         dt=0.1,
         horizon=400.0,
         substeps=5,
+        max_substep=0.02,
         phi0_schedule=ConstantGain(1.0),
         ship="frigate",
         speed=9.0,
@@ -389,6 +397,7 @@ def _mariner_slowdown() -> Scenario:
         dt=0.1,
         horizon=600.0,
         substeps=5,
+        max_substep=0.02,
         phi0_schedule=SlowDown(value=phi0, speed_ratio=0.1, t_start=60.0, duration=300.0),
         phi1=-1.0 / MARINER_T,
         phi2=0.0,

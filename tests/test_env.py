@@ -320,3 +320,12 @@ def test_step_before_reset_raises():
     env = ship_course_env.ShipCourseEnv()
     with pytest.raises(ResetNeeded):
         env.step(np.zeros(1, np.float32))
+
+
+def test_dt_override_keeps_the_internal_step():
+    assert gym.make("ShipCourse-v0", dt=0.01).unwrapped.scenario.substeps == 100
+    assert (
+        gym.make("ShipCourse-v0", scenario="frigate-turns", dt=0.5).unwrapped.scenario.substeps
+        == 25
+    )
+    assert gym.make("ShipCourse-v0", dt=0.01, substeps=7).unwrapped.scenario.substeps == 7
