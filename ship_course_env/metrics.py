@@ -30,7 +30,8 @@ is what pays for the missing steps).
 
 :func:`summarize` reduces a group of episodes (one agent on one scenario over seeds) to, per
 metric, the mean, the sample standard deviation and the half-width of a 95% Student-t confidence
-interval of the mean, plus the crash rate with a 95% Wilson interval. Undefined values (a
+interval of the mean, plus the crash rate with a 95% Wilson interval (``crash_time`` is averaged
+over the crashed episodes only). Undefined values (a
 standard deviation of one episode, a metric that is ``None`` in every episode) are ``None``, never
 NaN.
 """
@@ -49,11 +50,13 @@ from scipy import stats
 TRANSIENT_FRACTION = 0.1
 #: ``|rudder| >= (1 - LIMIT_TOLERANCE) rudder_max`` counts as "at the rudder limit".
 LIMIT_TOLERANCE = 1e-3
-#: The metrics :func:`summarize` reduces (all episode metrics that are numbers).
-SUMMARY_METRICS = (
+#: Keys of :func:`episode_metrics`, in the order of the module table.
+EPISODE_METRICS = (
     "return", "rmse", "max_error", "iae", "itae", "rudder_effort", "rudder_activity",
-    "time_at_limit", "t_end", "wall_time",
+    "time_at_limit", "crashed", "crash_time", "t_end", "steps", "wall_time",
 )  # fmt: skip
+#: The metrics :func:`summarize` reduces (the episode metrics that are numbers).
+SUMMARY_METRICS = tuple(k for k in EPISODE_METRICS if k not in ("crashed", "steps"))
 #: Confidence level of the intervals.
 CONFIDENCE = 0.95
 
@@ -173,7 +176,10 @@ def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> t
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # The bound at an extreme is exactly 0 or 1 in theory; rounding must not move it.
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == n else min(1.0, centre + half)
+    return lo, hi
 
 
 def summarize(episodes: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

@@ -1,0 +1,151 @@
+"""Results on disk: ``results.json`` (episodes, summary, skipped, failed, metadata),
+``results.csv`` (one row per episode) and ``summary.csv`` (one row per agent, scenario, sweep and
+model error), each written atomically (``ship_course_env._atomic``: a temporary file in the same
+folder, synced and renamed over the old one), so a killed run leaves a complete file, never half
+of one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ship_course_env._atomic import atomic_write_text, check_writable_dir
+from ship_course_env.metrics import EPISODE_METRICS, SUMMARY_METRICS, summarize
+
+#: Episode columns of ``results.csv``, in order.
+EPISODE_COLUMNS = ("agent", "scenario", "seed", "sweep", "model_error", *EPISODE_METRICS)
+GROUP_KEYS = ("sweep", "scenario", "agent", "model_error")
+
+
+def prepare_out_dir(path: str | Path) -> Path:
+    """Create ``path`` and check that files can be written there; ``OSError`` says why not."""
+    try:
+        return check_writable_dir(path)
+    except ValueError as exc:  # an I/O problem, not bad usage: callers tell them apart
+        raise OSError(str(exc)) from None
+
+
+def clean(value: Any) -> Any:
+    """JSON-safe copy: non-finite floats become ``None`` (no NaN or inf ever leaves)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {str(k): clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [clean(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):  # numpy scalars
+        return clean(value.item())
+    return value
+
+
+def group_summaries(
+    episodes: Sequence[Mapping[str, Any]],
+    agent_order: Sequence[str] = (),
+    scenario_order: Sequence[str] = (),
+) -> list[dict[str, Any]]:
+    """One summary record per (sweep, scenario, agent, model_error), in a stable order."""
+    groups: dict[tuple[Any, ...], list[Mapping[str, Any]]] = {}
+    for ep in episodes:
+        groups.setdefault(tuple(_group_value(ep, k) for k in GROUP_KEYS), []).append(ep)
+
+    def order(key: tuple[Any, ...]) -> tuple[Any, ...]:
+        sweep, scenario, agent, err = key
+        return (
+            sweep != "main",
+            _index(scenario_order, scenario),
+            scenario,
+            _index(agent_order, agent),
+            agent,
+            err if err is not None else 0.0,
+        )
+
+    return [
+        {**dict(zip(GROUP_KEYS, key)), **summarize(groups[key])}
+        for key in sorted(groups, key=order)
+    ]
+
+
+def _group_value(ep: Mapping[str, Any], key: str) -> Any:
+    value = ep.get(key)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _index(seq: Sequence[str], item: str) -> int:
+    return seq.index(item) if item in seq else len(seq)
+
+
+def sort_episodes(
+    episodes: Sequence[Mapping[str, Any]], agent_order: Sequence[str], scenario_order: Sequence[str]
+) -> list[Mapping[str, Any]]:
+    """Episodes ordered by sweep, scenario, agent, model error and seed."""
+    return sorted(
+        episodes,
+        key=lambda ep: (
+            ep["sweep"] != "main",
+            _index(scenario_order, ep["scenario"]),
+            _index(agent_order, ep["agent"]),
+            ep.get("model_error") or 0.0,
+            ep["seed"],
+        ),
+    )
+
+
+def flat_summary(record: Mapping[str, Any]) -> dict[str, Any]:
+    """A summary record as one CSV row: ``METRIC_mean``, ``METRIC_std``, ``METRIC_ci95``."""
+    row: dict[str, Any] = {k: record[k] for k in GROUP_KEYS}
+    row["episodes"] = record["episodes"]
+    row["crash_rate"] = record["crash_rate"]
+    row["crash_rate_ci95_low"], row["crash_rate_ci95_high"] = record["crash_rate_ci95"]
+    for key in SUMMARY_METRICS:
+        for stat in ("mean", "std", "ci95"):
+            row[f"{key}_{stat}"] = record[key][stat]
+    return row
+
+
+def _csv_text(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: "" if v is None else v for k, v in clean(dict(row)).items()})
+    return buf.getvalue()
+
+
+def write_results(
+    out_dir: Path,
+    meta: Mapping[str, Any],
+    episodes: Sequence[Mapping[str, Any]],
+    summary: Sequence[Mapping[str, Any]],
+    skipped: Sequence[Mapping[str, Any]],
+    failed: Sequence[Mapping[str, Any]],
+) -> dict[str, Path]:
+    """Write ``results.json``, ``results.csv`` and ``summary.csv`` atomically; return the paths."""
+    records = [{k: v for k, v in ep.items() if k != "trajectory"} for ep in episodes]
+    document = clean(
+        {
+            "meta": dict(meta),
+            "episodes": records,
+            "summary": list(summary),
+            "skipped": list(skipped),
+            "failed": list(failed),
+        }
+    )
+    paths = {
+        "json": out_dir / "results.json",
+        "csv": out_dir / "results.csv",
+        "summary_csv": out_dir / "summary.csv",
+    }
+    atomic_write_text(paths["json"], json.dumps(document, indent=1, allow_nan=False) + "\n")
+    atomic_write_text(paths["csv"], _csv_text(records, EPISODE_COLUMNS))
+    rows = [flat_summary(s) for s in summary]
+    columns = list(rows[0]) if rows else [*GROUP_KEYS, "episodes", "crash_rate"]
+    atomic_write_text(paths["summary_csv"], _csv_text(rows, columns))
+    return paths

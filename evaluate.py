@@ -1,0 +1,10 @@
+"""The ShipCourse benchmark: ``python evaluate.py --help``.
+
+Runs every registered agent on every scenario over held-out seeds (plus the robustness sweep)
+and writes ``results/<run>/``; the work is done by :mod:`agents.evaluation`.
+"""
+
+from agents.evaluation.cli import main
+
+if __name__ == "__main__":
+    raise SystemExit(main())

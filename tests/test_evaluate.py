@@ -1,0 +1,271 @@
+"""The benchmark runner and its command line, on tiny selections with short horizons."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import agents
+from agents.base import Agent
+from agents.evaluation import EVAL_SEED_BASE, plan, run_evaluation
+from agents.evaluation.cli import main
+from agents.evaluation.runner import run_episode
+from ship_course_env.metrics import EPISODE_METRICS
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = "frigate-turns-random"
+SHORT = {"horizon": 30.0}  # 300 steps of 0.1 s
+TINY = ["--agents", "t-zero", "--scenarios", "paper", "--horizon", "0.1"]  # 100 steps
+
+
+class ZeroRudder(Agent):
+    """Never steers."""
+
+    def act(self, observation, info):
+        return np.zeros(1, dtype=np.float32)
+
+
+class Proportional(Agent):
+    """A crude PD on the observed error (not a controller of the benchmark)."""
+
+    def act(self, observation, info):
+        return np.clip([-2.0 * observation[0] - 2.0 * observation[1]], -1.0, 1.0).astype(np.float32)
+
+
+class NoPolicy(Agent):
+    def __init__(self, env):
+        raise FileNotFoundError(f"no shipped policy for scenario {env.scenario.name!r}")
+
+    def act(self, observation, info):  # pragma: no cover - never built
+        raise AssertionError
+
+
+class EmitsNaN(Agent):
+    def act(self, observation, info):
+        return np.array([np.nan if info["t"] > 1.0 else 0.0], dtype=np.float32)
+
+
+class Interrupts(Agent):
+    """Finishes its first two episodes, then behaves like a user pressing Ctrl-C."""
+
+    episodes = 0
+
+    def reset(self):
+        super().reset()
+        Interrupts.episodes += 1
+        if Interrupts.episodes > 2:
+            raise KeyboardInterrupt
+
+    def act(self, observation, info):
+        return np.zeros(1, dtype=np.float32)
+
+
+@pytest.fixture
+def registered(monkeypatch):
+    """Register the test agents for one test (the real registry is left as it was)."""
+    for name, cls in [
+        ("t-zero", ZeroRudder),
+        ("t-pd", Proportional),
+        ("t-nopolicy", NoPolicy),
+        ("t-nan", EmitsNaN),
+        ("t-interrupt", Interrupts),
+    ]:
+        monkeypatch.setitem(agents._REGISTRY, name, (cls, "test agent"))
+    Interrupts.episodes = 0
+
+
+def test_small_run_writes_files_with_keys(registered, tmp_path):
+    out = tmp_path / "run"
+    res = run_evaluation(
+        ["t-zero", "t-pd"],
+        [SCENARIO],
+        2,
+        env_kwargs=SHORT,
+        workers=2,
+        out_dir=out,
+        progress=False,
+    )
+    assert not res.interrupted and not res.failed and not res.skipped
+    for name in (
+        "results.json",
+        "results.csv",
+        "summary.csv",
+        "results.md",
+        "summary.png",
+        f"trajectories_{SCENARIO}.png",
+    ):
+        assert (out / name).stat().st_size > 0, name
+    doc = json.loads((out / "results.json").read_text())
+    assert set(doc) >= {"meta", "episodes", "summary", "skipped", "failed"}
+    assert doc["meta"]["complete"] is True
+    assert doc["meta"]["seeds"] == {SCENARIO: [EVAL_SEED_BASE, EVAL_SEED_BASE + 1]}
+    eps = doc["episodes"]
+    assert len(eps) == 4
+    assert {(e["agent"], e["seed"]) for e in eps} == {
+        (a, s) for a in ("t-zero", "t-pd") for s in (EVAL_SEED_BASE, EVAL_SEED_BASE + 1)
+    }
+    for e in eps:
+        assert set(e) >= {"agent", "scenario", "seed", "sweep", *EPISODE_METRICS}
+        assert e["scenario"] == SCENARIO and e["t_end"] == pytest.approx(30.0)
+        assert e["crashed"] is False and e["steps"] == 300
+    assert [(s["agent"], s["episodes"]) for s in doc["summary"]] == [("t-zero", 2), ("t-pd", 2)]
+    for s in doc["summary"]:
+        assert set(s["rmse"]) == {"n", "mean", "std", "ci95"}
+        assert s["crash_rate"] == 0.0
+    with open(out / "results.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4
+    assert {"agent", "scenario", "seed", "return", "rmse", "crashed", "t_end"} <= set(rows[0])
+    # a randomized scenario gives the two seeds different episodes; the agents differ too
+    zero = sorted((e for e in eps if e["agent"] == "t-zero"), key=lambda e: e["seed"])
+    assert zero[0]["return"] != zero[1]["return"]
+    pd = sorted((e for e in eps if e["agent"] == "t-pd"), key=lambda e: e["seed"])
+    assert pd[0]["return"] != zero[0]["return"]
+
+
+def test_episode_record_matches_a_plain_loop(registered):
+    # The runner's return and end time are those of a hand-written Gymnasium loop.
+    env = gym.make("ShipCourse-v0", scenario=SCENARIO, **SHORT)
+    agent = Proportional(env)
+    rec = run_episode(env, agent, EVAL_SEED_BASE + 3, record=True)
+    obs, info = env.reset(seed=EVAL_SEED_BASE + 3)
+    total, done = 0.0, False
+    while not done:
+        obs, r, term, trunc, info = env.step(agent.act(obs, info))
+        total += r
+        done = term or trunc
+    assert rec["return"] == pytest.approx(total, rel=1e-12)
+    assert rec["t_end"] == pytest.approx(info["t"])
+    traj = rec["trajectory"]
+    assert traj["t"][-1] == pytest.approx(info["t"]) and len(traj["t"]) == len(traj["yaw"])
+
+
+def test_unbuildable_agent_is_skipped_and_failure_reported(registered, tmp_path):
+    res = run_evaluation(
+        ["t-zero", "t-nopolicy", "t-nan"],
+        ["frigate-turns"],
+        1,
+        env_kwargs=SHORT,
+        workers=0,
+        out_dir=tmp_path,
+        progress=False,
+    )
+    assert [(s["agent"], s["scenario"]) for s in res.skipped] == [("t-nopolicy", "frigate-turns")]
+    assert "no shipped policy" in res.skipped[0]["reason"]
+    assert [f["agent"] for f in res.failed] == ["t-nan"]
+    assert "finite" in res.failed[0]["reason"]
+    assert [e["agent"] for e in res.episodes] == ["t-zero"]
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc["skipped"][0]["agent"] == "t-nopolicy" and doc["failed"][0]["agent"] == "t-nan"
+
+
+def test_robustness_sweep(registered, tmp_path):
+    res = run_evaluation(
+        ["t-zero"],
+        ["paper"],
+        env_kwargs={"horizon": 0.2},
+        robustness=True,
+        robustness_scenarios=("paper",),
+        robustness_errors=(-0.1, 0.0, 0.1),
+        workers=0,
+        out_dir=tmp_path,
+        progress=False,
+    )
+    rob = [s for s in res.summary if s["sweep"] == "robustness"]
+    assert [s["model_error"] for s in rob] == [-0.1, 0.0, 0.1]
+    assert (tmp_path / "robustness.png").stat().st_size > 0
+    assert "against the relative model error" in (tmp_path / "results.md").read_text()
+
+
+def test_interrupt_keeps_finished_episodes(registered, tmp_path):
+    res = run_evaluation(
+        ["t-interrupt"],
+        [SCENARIO],
+        4,
+        env_kwargs=SHORT,
+        workers=0,
+        out_dir=tmp_path,
+        progress=False,
+    )
+    assert res.interrupted
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc["meta"]["complete"] is False and doc["meta"]["interrupted"] is True
+    assert len(doc["episodes"]) == 2 and doc["summary"][0]["episodes"] == 2
+
+
+def test_default_plan_seeds_and_sweep_size():
+    tasks = plan(["a", "b"], ["paper", "paper-random", "frigate-waves"], robustness=True)
+    per = {}
+    for t in tasks:
+        per.setdefault((t.sweep, t.scenario), set()).add(t.seed)
+    # deterministic canonical case: one seed; randomized or noisy: ten, all held out
+    assert per[("main", "paper")] == {EVAL_SEED_BASE}
+    assert per[("main", "paper-random")] == set(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 10))
+    assert len(per[("main", "frigate-waves")]) == 10
+    rob = [t for t in tasks if t.sweep == "robustness"]
+    assert len(rob) == 2 * 11 * 2
+    assert sorted({t.model_error for t in rob}) == [
+        -0.2,
+        -0.1,
+        -0.05,
+        -0.02,
+        -0.01,
+        0.0,
+        0.01,
+        0.02,
+        0.05,
+        0.1,
+        0.2,
+    ]
+    # one trajectory per scenario and agent is kept for the figures
+    assert sum(t.record for t in tasks) == 3 * 2
+
+
+def test_cli_unknown_names_exit_2(registered, capsys, tmp_path):
+    assert main(["--agents", "nope", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "unknown agent(s) nope" in err and "t-zero" in err and "Traceback" not in err
+    assert main(["--scenarios", "atlantis", "--agents", "t-zero", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "unknown scenario(s) atlantis" in err and "frigate-turns-random" in err
+
+
+def test_cli_bad_values_and_unwritable_out(registered, capsys, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    code = main([*TINY, "--out", str(blocker / "sub")])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "a-file" in err and "Traceback" not in err
+    with pytest.raises(SystemExit) as exc:
+        main(["--seeds", "0"])
+    assert exc.value.code == 2
+
+
+def test_cli_small_run(registered, tmp_path, capsys):
+    code = main([*TINY, "--workers", "0", "--no-progress", "--no-figures", "--out", str(tmp_path)])
+    assert code == 0
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc["meta"]["robustness"] == {"enabled": False}  # off when --scenarios is given
+    assert doc["meta"]["command"][:3] == ["evaluate.py", "--agents", "t-zero"]
+    assert "t-zero" in capsys.readouterr().out
+
+
+def test_evaluate_script_exit_code():
+    # The real script in a fresh interpreter: exit code 2 and a message, no traceback.
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "evaluate.py"), "--agents", "no-such-agent"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 2
+    assert "unknown agent(s) no-such-agent" in proc.stderr and "Traceback" not in proc.stderr
