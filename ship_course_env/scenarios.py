@@ -180,14 +180,39 @@ ACTION_MODES = ("angle", "rate")
 MODEL_ERROR_LIMIT = 0.9
 
 
-def _check_number(name: str, value: Any) -> float:
-    low, high, low_open = RANGES[name]
+# Schedule and path parameters (``phi0_<field>``, ``ref_<field>``, each entry of a tuple field):
+# bounds that keep phi0, y_d and their derivatives finite in float64 (with the scales above, the
+# largest products such as ``level * omega`` or ``A w^3`` stay below about 1e16).
+SCHEDULE_RANGES: dict[str, tuple[float, float, bool]] = {
+    "level": (0.0, 1e6, True),
+    "omega": (0.0, 100.0, False),
+    "phase": (-1e3, 1e3, False),
+    "offset": (-100.0, 100.0, False),
+    "value": (-1e6, 1e6, False),
+    "speed_ratio": (0.0, 1.0, True),
+    "t_start": (0.0, 1e6, False),
+    "duration": (0.0, 1e6, True),
+}
+REFERENCE_RANGES: dict[str, tuple[float, float, bool]] = {
+    "amplitudes": (-100.0, 100.0, False),
+    "omegas": (0.0, 100.0, False),
+    "phases": (-1e3, 1e3, False),
+    "bias": (-100.0, 100.0, False),
+    "times": (0.0, 1e6, False),
+    "headings": (-100.0, 100.0, False),
+    "omega": (0.0, 100.0, True),
+    "initial": (-100.0, 100.0, False),
+}
+
+
+def _check_number(name: str, value: Any, bounds: tuple[float, float, bool] | None = None) -> float:
+    low, high, low_open = RANGES[name] if bounds is None else bounds
     integer = name == "substeps"
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         kind = "an integer" if integer else "a number"
-        raise ValueError(f"{name}={value!r}: must be {kind} in {_range_text(name)}")
+        raise ValueError(f"{name}={value!r}: must be {kind} in {_range_text(name, bounds)}")
     if integer and int(value) != value:
-        raise ValueError(f"{name}={value!r}: must be an integer in {_range_text(name)}")
+        raise ValueError(f"{name}={value!r}: must be an integer in {_range_text(name, bounds)}")
     v = int(value) if integer else float(value)
     if (
         math.isnan(v)
@@ -196,27 +221,58 @@ def _check_number(name: str, value: Any) -> float:
         or (low_open and v == low)
         or (math.isinf(v) and not math.isinf(high))
     ):
-        raise ValueError(f"{name}={value!r}: allowed range is {_range_text(name)}")
+        raise ValueError(f"{name}={value!r}: allowed range is {_range_text(name, bounds)}")
     return v
 
 
-def _range_text(name: str) -> str:
-    low, high, low_open = RANGES[name]
+def _range_text(name: str, bounds: tuple[float, float, bool] | None = None) -> str:
+    low, high, low_open = RANGES[name] if bounds is None else bounds
     return f"{'(' if low_open else '['}{low}, {high}]"
 
 
+def _check_field(key: str, field_name: str, value: Any, default: Any, table: dict) -> Any:
+    """Validate a ``phi0_*`` or ``ref_*`` override: a number, or a sequence of numbers for a tuple
+    field, each inside ``table[field_name]`` (any finite number if the field has no entry)."""
+    bounds = table.get(field_name, (-math.inf, math.inf, False))
+    if isinstance(default, tuple):
+        try:
+            flat = not isinstance(value, (str, bytes)) and np.ndim(value) == 1
+        except ValueError:  # ragged nested lists
+            flat = False
+        if not (flat and isinstance(value, (tuple, list, np.ndarray))):
+            raise ValueError(
+                f"{key}={value!r}: must be a flat sequence of numbers, each in "
+                f"{_range_text(key, bounds)}"
+            )
+        try:
+            return tuple(_check_number(key, item, bounds) for item in value)
+        except ValueError:
+            raise ValueError(
+                f"{key}={value!r}: every entry must be a number in {_range_text(key, bounds)}"
+            ) from None
+    v = _check_number(key, value, bounds)
+    if math.isinf(v):
+        raise ValueError(f"{key}={value!r}: must be a finite number")
+    return v
+
+
 def _model_error(value: Any) -> tuple[float, float, float]:
-    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
-        values = (float(value),) * 3
-    elif isinstance(value, (tuple, list, np.ndarray)) and len(value) == 3:
-        values = tuple(float(v) for v in value)
+    allowed = (
+        f"must be a number or three numbers (phi0, phi1, phi2), "
+        f"each in [-{MODEL_ERROR_LIMIT}, {MODEL_ERROR_LIMIT}]"
+    )
+    numeric = (int, float, np.integer, np.floating)
+    if isinstance(value, numeric) and not isinstance(value, bool):
+        items: tuple[Any, ...] = (value,) * 3
+    elif isinstance(value, (tuple, list, np.ndarray)) and np.ndim(value) == 1 and len(value) == 3:
+        items = tuple(value)
     else:
-        raise ValueError(
-            f"model_error={value!r}: must be a number or three numbers (phi0, phi1, phi2), "
-            f"each in [-{MODEL_ERROR_LIMIT}, {MODEL_ERROR_LIMIT}]"
-        )
+        raise ValueError(f"model_error={value!r}: {allowed}")
+    if any(isinstance(v, bool) or not isinstance(v, numeric) for v in items):
+        raise ValueError(f"model_error={value!r}: {allowed}")
+    values = tuple(float(v) for v in items)
     for v in values:
-        if not -MODEL_ERROR_LIMIT <= v <= MODEL_ERROR_LIMIT:
+        if not -MODEL_ERROR_LIMIT <= v <= MODEL_ERROR_LIMIT:  # also rejects NaN
             raise ValueError(
                 f"model_error={value!r}: relative errors must lie in "
                 f"[-{MODEL_ERROR_LIMIT}, {MODEL_ERROR_LIMIT}]"
@@ -253,9 +309,13 @@ def apply_overrides(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
                 raise ValueError(f"{key}={value!r}: must be True or False")
             changes[key] = bool(value)
         elif key.startswith("phi0_") and key[5:] in schedule_fields:
-            schedule_changes[key[5:]] = _finite(key, value)
+            default = getattr(scenario.phi0_schedule, key[5:])
+            schedule_changes[key[5:]] = _check_field(key, key[5:], value, default, SCHEDULE_RANGES)
         elif key.startswith("ref_") and key[4:] in reference_fields:
-            reference_changes[key[4:]] = value
+            default = getattr(scenario.reference, key[4:])
+            reference_changes[key[4:]] = _check_field(
+                key, key[4:], value, default, REFERENCE_RANGES
+            )
         else:
             raise ValueError(
                 f"unknown parameter {key!r} for scenario {scenario.name!r}; allowed: "
@@ -267,7 +327,9 @@ def apply_overrides(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
         try:
             changes["reference"] = dataclasses.replace(scenario.reference, **reference_changes)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"reference override {reference_changes!r}: {exc}") from None
+            given = ", ".join(f"ref_{k}={v!r}" for k, v in reference_changes.items())
+            raise ValueError(f"reference override {given}: {exc}") from None
+    _check_not_ignored(scenario, overrides)
     if ("dt" in changes or "max_substep" in changes) and "substeps" not in changes:
         # Keep the internal step (and so the accuracy) when only dt changes.
         dt = changes.get("dt", scenario.dt)
@@ -278,12 +340,23 @@ def apply_overrides(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
     return result
 
 
-def _finite(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}={value!r}: must be a finite number")
-    if not math.isfinite(float(value)):
-        raise ValueError(f"{name}={value!r}: must be a finite number")
-    return float(value)
+def _check_not_ignored(scenario: Scenario, overrides: dict[str, Any]) -> None:
+    # A ship model sets phi0, phi1 and phi2 from its speed (see Scenario.plant), so these
+    # overrides would be silently ignored there; and speed means nothing without a ship model.
+    if scenario.ship:
+        for key in ("phi1", "phi2", "phi0_value"):
+            if key in overrides:
+                raise ValueError(
+                    f"{key}: on scenario {scenario.name!r} the {SHIPS[scenario.ship].name} data "
+                    "set phi0, phi1 and phi2 from the speed; override speed (or model_error) "
+                    "instead"
+                )
+    elif "speed" in overrides:
+        raise ValueError(
+            f"speed: scenario {scenario.name!r} has no ship model (speed applies to "
+            + ", ".join(n for n in PRESETS if PRESETS[n]().ship)
+            + "); override phi0_*, phi1 and phi2 instead"
+        )
 
 
 def _check_consistency(s: Scenario) -> None:
@@ -438,11 +511,19 @@ def list_scenarios() -> list[str]:
 
 
 def make_scenario(name: str = "paper", **overrides: Any) -> Scenario:
-    """Build the preset ``name`` (or ``NAME-random``) with keyword overrides applied."""
+    """Build the preset ``name`` (or ``NAME-random``) with keyword overrides applied.
+
+    On a randomized variant, an overridden parameter is fixed at the given value in every episode
+    (it is removed from the ``randomization`` table); the others are still drawn.
+    """
     if not isinstance(name, str) or name.removesuffix(RANDOM_SUFFIX) not in PRESETS:
         raise ValueError(f"unknown scenario {name!r}; valid: {', '.join(list_scenarios())}")
     randomized = name.endswith(RANDOM_SUFFIX)
     base = PRESETS[name.removesuffix(RANDOM_SUFFIX)]()
+    # A parameter the caller sets explicitly is fixed: it leaves the randomization table, so
+    # ``paper-random`` with ``phi0_offset=1.5`` keeps 1.5 in every episode (the rest is drawn).
+    table = tuple(row for row in base.randomization if row[0] not in overrides)
+    base = dataclasses.replace(base, randomization=table)
     if randomized:
         base = dataclasses.replace(base, name=name, randomize=True)
     return apply_overrides(base, overrides)
