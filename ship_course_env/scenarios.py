@@ -334,7 +334,14 @@ def apply_overrides(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
         # Keep the internal step (and so the accuracy) when only dt changes.
         dt = changes.get("dt", scenario.dt)
         max_substep = changes.get("max_substep", scenario.max_substep)
-        changes["substeps"] = max(1, math.ceil(dt / max_substep - 1e-9))
+        ratio = dt / max_substep  # may be inf for a tiny max_substep: check before ceil
+        most = RANGES["substeps"][1]
+        if not ratio <= most:
+            raise ValueError(
+                f"max_substep={max_substep!r} with dt={dt!r} needs {ratio:.3g} RK4 substeps per "
+                f"step; at most {most} allowed (raise max_substep or set substeps)"
+            )
+        changes["substeps"] = max(1, math.ceil(ratio - 1e-9))
     result = dataclasses.replace(scenario, **changes)
     _check_consistency(result)
     return result
