@@ -38,4 +38,40 @@ def make_agent(name: str, env: gym.Env, **params: Any) -> Agent:
     return factory(env, **params)
 
 
+def _register_builtin() -> None:
+    # Imported here so that the registry functions exist before the agent modules load.
+    from functools import partial
+
+    from .pid import PIDAgent
+    from .zeroing import AdaptiveZGAgent, ZDAgent, ZGAgent
+
+    azg = AdaptiveZGAgent
+    register_agent("zd", ZDAgent, "ZD / feedback linearization, eq. (8): mu = b / phi0")
+    register_agent("zg", ZGAgent, "ZG controller, eq. (11): mu' = -nu phi0 f (gamma=5, nu=2)")
+    register_agent("azg", azg, "adaptive ZG (15)-(16), linear (17), xi = c|b'f|/(phi0^2 f^2)")
+    register_agent(
+        "azg-ps",
+        partial(azg, activation="power-sigmoid"),
+        "adaptive ZG (20) with the power-sigmoid activation (18)",
+    )
+    register_agent(
+        "azg-sinh",
+        partial(azg, activation="sinh"),
+        "adaptive ZG (20) with the hyperbolic-sine activation (19)",
+    )
+    register_agent(
+        "azg-literal",
+        partial(azg, reading="literal"),
+        "adaptive ZG (15) with (16) as printed: xi = (c - b'f)/(phi0^2 f^2)",
+    )
+    register_agent(
+        "azg-comp",
+        partial(azg, compensate=True),
+        "adaptive ZG (15)-(16) with b' - phi0' mu in place of b' (not in the paper)",
+    )
+    register_agent("pid", PIDAgent, "pole-placement PID with reference feedforward (Fossen)")
+
+
+_register_builtin()
+
 __all__ = ["Agent", "describe_agents", "list_agents", "make_agent", "register_agent"]
