@@ -52,7 +52,8 @@ from .schedules import phi0_at
 ) = range(24)
 C_PHI0_PAR = 24
 C_REF_PAR = C_PHI0_PAR + schedules.N_PARAMS
-N_COLUMNS = C_REF_PAR + references.N_PARAMS
+C_WAVE_GAIN = C_REF_PAR + references.N_PARAMS  # gain on the wave filter's held white noise
+N_COLUMNS = C_WAVE_GAIN + 1
 # Integer parameter columns.
 I_PHI0_KIND, I_REF_KIND, I_HAS_NOISE = 0, 1, 2
 
@@ -75,6 +76,37 @@ OBS_BOUND = 10.0
 N_MEASURE = 11
 NOISE_CHUNK = 256
 
+# Float ``info`` entries in the order the env reports them, filled by the step kernel into one row
+# per ship (the single env turns its row into a dict, the vector env its columns into arrays).
+# ``crashed`` (bool) comes after ``rudder_max``; ``step`` (int) and ``crash_time`` (on a crash) last.
+INFO_CONTRACT_KEYS = (
+    "t",
+    "yaw",
+    "yaw_rate",
+    "yaw_ref",
+    "yaw_ref_dot",
+    "yaw_ref_ddot",
+    "yaw_ref_dddot",
+    "error",
+    "rudder",
+    "phi0",
+    "phi0_dot",
+    "phi1",
+    "phi2",
+    "rudder_max",
+)
+INFO_EXTRA_KEYS = (
+    "yaw_true",
+    "yaw_rate_true",
+    "error_true",
+    "reward",
+    "action",
+    "plant_phi1",
+    "plant_phi2",
+)
+INFO_FLOAT_KEYS = INFO_CONTRACT_KEYS + INFO_EXTRA_KEYS
+N_INFO = len(INFO_FLOAT_KEYS)
+
 
 @numba.njit(cache=True)
 def _step_wind(wind: np.ndarray, params: np.ndarray, noise: np.ndarray, dt: float) -> None:
@@ -96,8 +128,9 @@ def measure(
     last_action: np.ndarray,
     out: np.ndarray,
     obs: np.ndarray,
+    info: np.ndarray,
 ) -> None:
-    """Sensors, reference, ``phi0``, reward and the scaled observation of every ship.
+    """Sensors, reference, ``phi0``, reward, the scaled observation and the info row of every ship.
 
     The reward uses the true heading error (see :mod:`ship_course_env.reward`); the observation
     and the measured yaw/yaw rate carry sensor noise. Observations are clipped to ``+-OBS_BOUND``.
@@ -136,6 +169,117 @@ def measure(
             if not math.isfinite(v):
                 v = math.copysign(OBS_BOUND, v) if not math.isnan(v) else 0.0
             obs[i, k] = min(max(v, -OBS_BOUND), OBS_BOUND)
+        values = (
+            t[i],
+            yaw,
+            rate,
+            y,
+            y1,
+            y2,
+            y3,
+            yaw - y,
+            state[i, RUDDER],
+            phi0,
+            phi0_dot,
+            p[C_PHI1],
+            p[C_PHI2],
+            p[C_RUDDER_MAX],
+            state[i, YAW],
+            state[i, YAW_RATE],
+            err_true,
+            reward,
+            last_action[i],
+            p[C_PHI1] * p[C_GAIN1],
+            p[C_PHI2] * p[C_GAIN2],
+        )
+        for k in range(N_INFO):
+            info[k, i] = values[k]
+
+
+@numba.njit(cache=True)
+def _phi0_extremes(kind: int, par: np.ndarray, grid: np.ndarray) -> tuple[float, float]:
+    # Compiled twin of ``Phi0Schedule.min_max`` (same grid, same ``phi0_at``): a reset would
+    # otherwise spend ~1 ms in 801 Python calls.
+    lo, hi = math.inf, -math.inf
+    for t in grid:
+        v = phi0_at(kind, par, t)[0]
+        lo, hi = min(lo, v), max(hi, v)
+    return lo, hi
+
+
+@numba.njit(cache=True)
+def _step_kernel(
+    action: np.ndarray,
+    active: np.ndarray,
+    state: np.ndarray,
+    t: np.ndarray,
+    steps: np.ndarray,
+    params: np.ndarray,
+    iparams: np.ndarray,
+    noise: np.ndarray,
+    noise_buffer: np.ndarray,
+    noise_next: np.ndarray,
+    wind: np.ndarray,
+    wave_input: np.ndarray,
+    last_action: np.ndarray,
+    crashed: np.ndarray,
+    crash_time: np.ndarray,
+    measured: np.ndarray,
+    obs: np.ndarray,
+    info: np.ndarray,
+    dt: float,
+    substeps: int,
+    rate_mode: bool,
+) -> None:
+    # One compiled call per step (numba's dispatch costs ~80 ns per argument, the Python-level
+    # bookkeeping it replaces cost ~8 us a step): disturbances for this interval, the dynamics
+    # core, episode clocks and crashes, then the measurements.
+    n = state.shape[0]
+    any_noise = False
+    for i in range(n):
+        last_action[i] = action[i]
+        if iparams[i, I_HAS_NOISE] and active[i]:
+            # The chunk was refilled from this ship's generator by the caller when exhausted.
+            k = noise_next[i]
+            for j in range(4):
+                noise[i, j] = noise_buffer[i, k, j]
+            noise_next[i] = k + 1
+            any_noise = True
+    if any_noise:
+        _step_wind(wind, params, noise, dt)
+        for i in range(n):
+            wave_input[i] = params[i, C_WAVE_GAIN] * noise[i, 0]
+    advance(
+        state,
+        t,
+        dt,
+        substeps,
+        last_action,
+        iparams[:, I_PHI0_KIND],
+        params[:, C_PHI0_PAR:C_REF_PAR],
+        params[:, C_GAIN0 : C_GAIN2 + 1],
+        params[:, C_PHI1],
+        params[:, C_PHI2],
+        params[:, C_RUDDER_MAX],
+        params[:, C_RATE_LIMIT],
+        params[:, C_SERVO],
+        rate_mode,
+        params[:, C_RATE_SCALE],
+        wind,
+        params[:, C_WAVE_OMEGA],
+        params[:, C_WAVE_DAMPING],
+        wave_input,
+        params[:, C_CRASH],
+        crash_time,
+    )
+    for i in range(n):
+        steps[i] += 1
+        if math.isnan(crash_time[i]):
+            t[i] = steps[i] * dt
+        else:
+            crashed[i] = True
+            t[i] = crash_time[i]
+    measure(state, t, params, iparams, noise, crashed, last_action, measured, obs, info)
 
 
 class ShipBatch:
@@ -160,25 +304,17 @@ class ShipBatch:
         self.crashed = np.zeros(n, dtype=np.bool_)
         self.crash_time = np.full(n, np.nan)
         self.measured = np.zeros((n, N_MEASURE))
-        self.obs = np.zeros((n, OBS_SIZE))
+        # float32, the observation space's dtype: the kernel writes it, the envs hand out copies.
+        self.obs = np.zeros((n, OBS_SIZE), dtype=np.float32)
+        # One row per info key (the vector env copies it whole into per-key arrays).
+        self.info = np.zeros((N_INFO, n))
         self.noise = np.zeros((n, 4))
         self._noise_buffer = np.zeros((n, NOISE_CHUNK, 4))
         self._noise_next = np.full(n, NOISE_CHUNK, dtype=np.int64)
+        self._any_noise = False
+        self._all_active = np.ones(n, dtype=np.bool_)
         self.scenarios: list[Scenario | None] = [None] * n
-        # Column views made once: slicing on every step costs more than the integration.
-        p = self.params
-        self._plant_views = (
-            self.iparams[:, I_PHI0_KIND],
-            p[:, C_PHI0_PAR:C_REF_PAR],
-            p[:, C_GAIN0 : C_GAIN2 + 1],
-            p[:, C_PHI1],
-            p[:, C_PHI2],
-            p[:, C_RUDDER_MAX],
-            p[:, C_RATE_LIMIT],
-            p[:, C_SERVO],
-            self.rate_mode,
-            p[:, C_RATE_SCALE],
-        )
+        self._grids: dict[float, np.ndarray] = {}
 
     # ---- episodes -------------------------------------------------------------------------
     def reset_row(self, i: int, scenario: Scenario, rng: np.random.Generator) -> None:
@@ -188,7 +324,11 @@ class ShipBatch:
         schedule, phi1, phi2 = scenario.plant()
         path = scenario.path()
         h, r, a = scenario.scales()
-        phi0_min, phi0_max = schedule.min_max(scenario.horizon, n=801)
+        grid = self._grids.get(scenario.horizon)
+        if grid is None:  # the sampling of ``Phi0Schedule.min_max(horizon, n=801)``
+            grid = self._grids[scenario.horizon] = np.linspace(0.0, scenario.horizon, 801)
+        phi0_params = schedule.params()
+        phi0_min, phi0_max = _phi0_extremes(schedule.kind, phi0_params, grid)
         p = self.params[i]
         p[:] = 0.0
         p[C_GAIN0 : C_GAIN2 + 1] = 1.0 + np.asarray(scenario.model_error)
@@ -215,8 +355,11 @@ class ShipBatch:
         )
         p[C_H], p[C_R], p[C_A] = h, r, a
         p[C_PHI0_SCALE] = max(abs(phi0_max), abs(phi0_min), 1e-12)
-        p[C_PHI0_PAR:C_REF_PAR] = schedule.params()
-        p[C_REF_PAR:] = path.params()
+        p[C_PHI0_PAR:C_REF_PAR] = phi0_params
+        p[C_REF_PAR:C_WAVE_GAIN] = path.params()
+        p[C_WAVE_GAIN] = wave_input_gain(
+            scenario.wave_std, scenario.wave_omega, scenario.wave_damping, self.dt
+        )
         has_noise = (
             scenario.wave_std > 0
             or scenario.wind_std > 0
@@ -224,10 +367,13 @@ class ShipBatch:
             or scenario.yaw_rate_noise_std > 0
         )
         self.iparams[i] = schedule.kind, path.kind, int(has_noise)
+        # A batch keeps checking for noise once any ship had some (cheap; never wrong).
+        self._any_noise = has_noise if self.n == 1 else (self._any_noise or has_noise)
         self.state[i] = 0.0
         self.state[i, YAW] = scenario.initial_yaw
         self.state[i, YAW_RATE] = scenario.initial_yaw_rate
         self.wind[i] = 0.0
+        self.wave_input[i] = 0.0
         if scenario.wave_std > 0:
             pos, vel = stationary_wave_state(
                 rng, np.array([scenario.wave_std]), np.array([scenario.wave_omega])
@@ -244,16 +390,18 @@ class ShipBatch:
         self._noise_next[i] = NOISE_CHUNK
         self.scenarios[i] = scenario
         self._draw_noise_row(i, rng)
+        j = slice(i, i + 1)
         measure(
-            self.state[i : i + 1],
-            self.t[i : i + 1],
-            self.params[i : i + 1],
-            self.iparams[i : i + 1],
-            self.noise[i : i + 1],
-            self.crashed[i : i + 1],
-            self.last_action[i : i + 1],
-            self.measured[i : i + 1],
-            self.obs[i : i + 1],
+            self.state[j],
+            self.t[j],
+            self.params[j],
+            self.iparams[j],
+            self.noise[j],
+            self.crashed[j],
+            self.last_action[j],
+            self.measured[j],
+            self.obs[j],
+            self.info[:, j],
         )
 
     def _draw_noise_row(self, i: int, rng: np.random.Generator) -> None:
@@ -267,48 +415,57 @@ class ShipBatch:
         self._noise_next[i] += 1
 
     # ---- stepping -------------------------------------------------------------------------
-    def step(self, action: np.ndarray, rngs: list[np.random.Generator]) -> None:
-        """Advance every ship by ``dt`` with ``action`` (already clipped to [-1, 1])."""
-        self.last_action[:] = action
-        noisy = np.flatnonzero(self.iparams[:, I_HAS_NOISE])
-        for i in noisy:  # noise for this interval: wave input and wind innovation
-            self._draw_noise_row(i, rngs[i])
-        if noisy.size:
-            _step_wind(self.wind, self.params, self.noise, self.dt)
-            p = self.params
-            gain = wave_input_gain(
-                p[:, C_WAVE_STD], p[:, C_WAVE_OMEGA], p[:, C_WAVE_DAMPING], self.dt
-            )
-            self.wave_input[:] = gain * self.noise[:, 0]
-        advance(
+    def step(
+        self,
+        action: np.ndarray,
+        rngs: list[np.random.Generator],
+        active: np.ndarray | None = None,
+    ) -> None:
+        """Advance every ship by ``dt`` with ``action`` (already clipped to [-1, 1]).
+
+        Ships with ``active[i] == False`` (an ended episode about to be reset) draw no noise, so
+        their generators are untouched; their rows are integrated but must be reset afterwards.
+        """
+        if active is None:
+            active = self._all_active
+        if self._any_noise:
+            # Refill exhausted noise chunks here (the generators live in Python); the kernel
+            # then takes this interval's row, so each ship's draws do not depend on the batch.
+            if self.n == 1:
+                if self.iparams[0, I_HAS_NOISE] and self._noise_next[0] >= NOISE_CHUNK:
+                    self._refill(0, rngs[0])
+            else:
+                empty = (self._noise_next >= NOISE_CHUNK) & (self.iparams[:, I_HAS_NOISE] != 0)
+                empty &= active
+                for i in np.flatnonzero(empty):
+                    self._refill(i, rngs[i])
+        _step_kernel(
+            action,
+            active,
             self.state,
             self.t,
-            self.dt,
-            self.substeps,
-            self.last_action,
-            *self._plant_views,
-            self.wind,
-            self.params[:, C_WAVE_OMEGA],
-            self.params[:, C_WAVE_DAMPING],
-            self.wave_input,
-            self.params[:, C_CRASH],
-            self.crash_time,
-        )
-        crashed_now = ~np.isnan(self.crash_time)
-        self.crashed |= crashed_now
-        self.steps += 1
-        self.t = np.where(crashed_now, self.crash_time, self.steps * self.dt)
-        measure(
-            self.state,
-            self.t,
+            self.steps,
             self.params,
             self.iparams,
             self.noise,
-            self.crashed,
+            self._noise_buffer,
+            self._noise_next,
+            self.wind,
+            self.wave_input,
             self.last_action,
+            self.crashed,
+            self.crash_time,
             self.measured,
             self.obs,
+            self.info,
+            self.dt,
+            self.substeps,
+            self.rate_mode,
         )
+
+    def _refill(self, i: int, rng: np.random.Generator) -> None:
+        self._noise_buffer[i] = rng.standard_normal((NOISE_CHUNK, 4))
+        self._noise_next[i] = 0
 
     def terminated(self) -> np.ndarray:
         return self.crashed.copy()

@@ -26,7 +26,7 @@ import math
 import numba
 import numpy as np
 
-from .schedules import phi0_at
+from .schedules import PAPER, phi0_at
 
 YAW, YAW_RATE, RUDDER, WAVE_POS, WAVE_VEL = range(5)
 STATE_SIZE = 5
@@ -102,148 +102,29 @@ def rudder_at(
     return rudder0 + sign * min(rate_limit * tau, gap)
 
 
+# Ships integrated side by side: one ship's RK4 stages form a serial chain of dependent floating-
+# point operations (latency bound, ~150 cycles a substep), so ``advance`` steps a block of ships
+# through each substep together and the CPU overlaps their independent chains. Block-sized
+# scratch arrays stay in L1.
+BLOCK = 64
+
+
 @numba.njit(cache=True, inline="always")
-def _derivatives(
-    t: float,
-    yaw_rate: float,
-    wave_pos: float,
-    wave_vel: float,
-    rudder: float,
-    phi0_kind: int,
-    phi0_par: np.ndarray,
-    gain_phi0: float,
-    phi1: float,
-    phi2: float,
-    wind: float,
-    wave_omega: float,
-    wave_damping: float,
-    wave_input: float,
+def _phi0_start(
+    kind: int, params: np.ndarray, t0: float, half_step: float
 ) -> tuple[float, float, float, float]:
-    phi0 = gain_phi0 * phi0_at(phi0_kind, phi0_par, t)[0]
-    acc = yaw_acceleration(yaw_rate, rudder, phi0, phi1, phi2, wind + wave_vel)
-    wave_acc = -wave_omega * wave_omega * wave_pos - 2.0 * wave_damping * wave_omega * wave_vel
-    return yaw_rate, acc, wave_vel, wave_acc + wave_input
+    """Sine, cosine and half-substep rotation of the paper sinusoid's argument at ``t0``.
 
-
-@numba.njit(cache=True)
-def advance_one(
-    state: np.ndarray,
-    t0: float,
-    dt: float,
-    substeps: int,
-    action: float,
-    phi0_kind: int,
-    phi0_par: np.ndarray,
-    plant_gain: np.ndarray,
-    phi1: float,
-    phi2: float,
-    rudder_max: float,
-    rate_limit: float,
-    servo_tau: float,
-    rate_mode: bool,
-    rate_scale: float,
-    wind: float,
-    wave_omega: float,
-    wave_damping: float,
-    wave_input: float,
-    crash_rate: float,
-) -> float:
-    """Advance one ship by ``dt`` in place; return the crash time, or NaN if it did not crash.
-
-    A crash (``|yaw_rate| > crash_rate`` or a non-finite value) is detected after each RK4
-    substep; the state is then left at the last finite substep, so nothing overflows.
+    The paper schedule ``level (sin(omega t - phase) + offset)`` is evaluated on the substep grid
+    ``t0 + j h/2`` by rotating ``(sin, cos)`` with the angle-addition formulas: 4 trigonometric
+    calls a control step instead of 3 a substep, with a rounding drift of a few ulp over a step
+    (far below the integrator's 1e-6). Other kinds return zeros and use :func:`phi0_at` directly.
     """
-    h = dt / substeps
-    rudder0 = state[RUDDER]
-    target = rudder_target(action, rudder0, rudder_max, rate_mode, rate_scale, rate_limit)
-    p1 = plant_gain[1] * phi1
-    p2 = plant_gain[2] * phi2
-    g0 = plant_gain[0]
-    x1, x2, w1, w2 = state[YAW], state[YAW_RATE], state[WAVE_POS], state[WAVE_VEL]
-    for k in range(substeps):
-        tau = k * h
-        t = t0 + tau
-        mu_a = rudder_at(tau, rudder0, target, rudder_max, servo_tau, rate_limit, rate_mode)
-        mu_b = rudder_at(
-            tau + 0.5 * h, rudder0, target, rudder_max, servo_tau, rate_limit, rate_mode
-        )
-        mu_c = rudder_at(tau + h, rudder0, target, rudder_max, servo_tau, rate_limit, rate_mode)
-        a1, a2, a3, a4 = _derivatives(
-            t,
-            x2,
-            w1,
-            w2,
-            mu_a,
-            phi0_kind,
-            phi0_par,
-            g0,
-            p1,
-            p2,
-            wind,
-            wave_omega,
-            wave_damping,
-            wave_input,
-        )
-        b1, b2, b3, b4 = _derivatives(
-            t + 0.5 * h,
-            x2 + 0.5 * h * a2,
-            w1 + 0.5 * h * a3,
-            w2 + 0.5 * h * a4,
-            mu_b,
-            phi0_kind,
-            phi0_par,
-            g0,
-            p1,
-            p2,
-            wind,
-            wave_omega,
-            wave_damping,
-            wave_input,
-        )
-        c1, c2, c3, c4 = _derivatives(
-            t + 0.5 * h,
-            x2 + 0.5 * h * b2,
-            w1 + 0.5 * h * b3,
-            w2 + 0.5 * h * b4,
-            mu_b,
-            phi0_kind,
-            phi0_par,
-            g0,
-            p1,
-            p2,
-            wind,
-            wave_omega,
-            wave_damping,
-            wave_input,
-        )
-        d1, d2, d3, d4 = _derivatives(
-            t + h,
-            x2 + h * c2,
-            w1 + h * c3,
-            w2 + h * c4,
-            mu_c,
-            phi0_kind,
-            phi0_par,
-            g0,
-            p1,
-            p2,
-            wind,
-            wave_omega,
-            wave_damping,
-            wave_input,
-        )
-        n1 = x1 + h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-        n2 = x2 + h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-        if not (math.isfinite(n1) and math.isfinite(n2)) or abs(n2) > crash_rate:
-            state[YAW], state[YAW_RATE], state[WAVE_POS], state[WAVE_VEL] = x1, x2, w1, w2
-            state[RUDDER] = mu_a
-            return t
-        x1, x2 = n1, n2
-        w1 = w1 + h / 6.0 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
-        w2 = w2 + h / 6.0 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
-    state[YAW], state[YAW_RATE], state[WAVE_POS], state[WAVE_VEL] = x1, x2, w1, w2
-    state[RUDDER] = rudder_at(dt, rudder0, target, rudder_max, servo_tau, rate_limit, rate_mode)
-    return math.nan
+    if kind != PAPER:
+        return 0.0, 0.0, 0.0, 0.0
+    arg = params[1] * t0 - params[2]
+    rot = params[1] * half_step
+    return math.sin(arg), math.cos(arg), math.sin(rot), math.cos(rot)
 
 
 @numba.njit(cache=True)
@@ -270,27 +151,119 @@ def advance(
     crash_rate: np.ndarray,
     crash_time: np.ndarray,
 ) -> None:
-    """Advance a batch of ships (row ``i`` of every array) by ``dt``; write crash times (or NaN)."""
-    for i in range(state.shape[0]):
-        crash_time[i] = advance_one(
-            state[i],
-            t0[i],
-            dt,
-            substeps,
-            action[i],
-            phi0_kind[i],
-            phi0_par[i],
-            plant_gain[i],
-            phi1[i],
-            phi2[i],
-            rudder_max[i],
-            rate_limit[i],
-            servo_tau[i],
-            rate_mode,
-            rate_scale[i],
-            wind[i],
-            wave_omega[i],
-            wave_damping[i],
-            wave_input[i],
-            crash_rate[i],
-        )
+    """Advance a batch of ships (row ``i`` of every array) by ``dt`` in place.
+
+    Classic RK4 over ``substeps`` internal steps for ``[yaw, yaw_rate, wave_pos, wave_vel]``; the
+    rudder follows its exact piecewise solution :func:`rudder_at` with the command held. A crash
+    (``|yaw_rate| > crash_rate`` or a non-finite value) is detected after each substep: the ship
+    is then left at its last finite substep and ``crash_time[i]`` is that substep's start time
+    (NaN for ships that did not crash). Every ship runs the same operations in the same order
+    whatever the batch size, so a ship's trajectory does not depend on its neighbours.
+    """
+    n = state.shape[0]
+    h = dt / substeps
+    half = 0.5 * h
+    h6 = h / 6.0
+    size = min(BLOCK, n)
+    # Per-ship scratch, one row per quantity: the state being integrated and the ship's constants
+    # copied out of the strided parameter arrays so the inner loop reads contiguous memory.
+    work = np.empty((25, size))
+    x1, x2, w1, w2 = work[0], work[1], work[2], work[3]
+    mu0, target, mu_a, phi_a = work[4], work[5], work[6], work[7]
+    sin_, cos_, rot_s, rot_c = work[8], work[9], work[10], work[11]
+    lvl, off, g0, p1, p2 = work[12], work[13], work[14], work[15], work[16]
+    ww, wd, d, u, limit = work[17], work[18], work[19], work[20], work[21]
+    rmax, stc, rlim = work[22], work[23], work[24]
+    kinds = np.empty(size, dtype=np.int64)
+    alive = np.empty(size, dtype=np.bool_)
+    for start in range(0, n, BLOCK):
+        m = min(BLOCK, n - start)
+        for b in range(m):
+            i = start + b
+            s = state[i]
+            x1[b], x2[b], w1[b], w2[b] = s[YAW], s[YAW_RATE], s[WAVE_POS], s[WAVE_VEL]
+            mu0[b] = s[RUDDER]
+            target[b] = rudder_target(
+                action[i], s[RUDDER], rudder_max[i], rate_mode, rate_scale[i], rate_limit[i]
+            )
+            mu_a[b] = rudder_at(
+                0.0, mu0[b], target[b], rudder_max[i], servo_tau[i], rate_limit[i], rate_mode
+            )
+            sin_[b], cos_[b], rot_s[b], rot_c[b] = _phi0_start(
+                phi0_kind[i], phi0_par[i], t0[i], half
+            )
+            g0[b] = plant_gain[i, 0]
+            lvl[b], off[b] = phi0_par[i, 0], phi0_par[i, 3]
+            if phi0_kind[i] == PAPER:
+                phi_a[b] = g0[b] * (lvl[b] * (sin_[b] + off[b]))
+            else:
+                phi_a[b] = g0[b] * phi0_at(phi0_kind[i], phi0_par[i], t0[i])[0]
+            p1[b] = plant_gain[i, 1] * phi1[i]
+            p2[b] = plant_gain[i, 2] * phi2[i]
+            ww[b] = wave_omega[i] * wave_omega[i]
+            wd[b] = 2.0 * wave_damping[i] * wave_omega[i]
+            d[b], u[b], limit[b] = wind[i], wave_input[i], crash_rate[i]
+            rmax[b], stc[b], rlim[b] = rudder_max[i], servo_tau[i], rate_limit[i]
+            kinds[b] = phi0_kind[i]
+            alive[b] = True
+        for k in range(substeps):
+            tau = k * h
+            tau_mid = tau + half
+            tau_end = (k + 1) * h
+            for b in range(m):
+                if not alive[b]:
+                    continue
+                kind = kinds[b]
+                if kind == PAPER:
+                    rs, rc = rot_s[b], rot_c[b]
+                    s_mid = sin_[b] * rc + cos_[b] * rs
+                    c_mid = cos_[b] * rc - sin_[b] * rs
+                    s_end = s_mid * rc + c_mid * rs
+                    c_end = c_mid * rc - s_mid * rs
+                    phi_b = g0[b] * (lvl[b] * (s_mid + off[b]))
+                    phi_c = g0[b] * (lvl[b] * (s_end + off[b]))
+                else:
+                    i = start + b
+                    phi_b = g0[b] * phi0_at(kind, phi0_par[i], t0[i] + tau_mid)[0]
+                    phi_c = g0[b] * phi0_at(kind, phi0_par[i], t0[i] + tau_end)[0]
+                    s_end = c_end = 0.0
+                mu_b = rudder_at(tau_mid, mu0[b], target[b], rmax[b], stc[b], rlim[b], rate_mode)
+                mu_c = rudder_at(tau_end, mu0[b], target[b], rmax[b], stc[b], rlim[b], rate_mode)
+                q1, q2, om2, dmp, wnd, inp = p1[b], p2[b], ww[b], wd[b], d[b], u[b]
+                ya, ra, pa, va = x1[b], x2[b], w1[b], w2[b]
+                # Stage derivatives: yaw' = yaw_rate, eq. (3) for yaw_rate', the wave filter.
+                a2 = yaw_acceleration(ra, mu_a[b], phi_a[b], q1, q2, wnd + va)
+                a4 = inp - om2 * pa - dmp * va
+                rb, pb, vb = ra + half * a2, pa + half * va, va + half * a4
+                b2 = yaw_acceleration(rb, mu_b, phi_b, q1, q2, wnd + vb)
+                b4 = inp - om2 * pb - dmp * vb
+                rc_, pc, vc = ra + half * b2, pa + half * vb, va + half * b4
+                c2 = yaw_acceleration(rc_, mu_b, phi_b, q1, q2, wnd + vc)
+                c4 = inp - om2 * pc - dmp * vc
+                rd, pd, vd = ra + h * c2, pa + h * vc, va + h * c4
+                d2 = yaw_acceleration(rd, mu_c, phi_c, q1, q2, wnd + vd)
+                d4 = inp - om2 * pd - dmp * vd
+                n1 = ya + h6 * (ra + 2.0 * rb + 2.0 * rc_ + rd)
+                n2 = ra + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+                if not (math.isfinite(n1) and math.isfinite(n2)) or abs(n2) > limit[b]:
+                    i = start + b
+                    s = state[i]
+                    s[YAW], s[YAW_RATE], s[WAVE_POS], s[WAVE_VEL] = ya, ra, pa, va
+                    s[RUDDER] = mu_a[b]
+                    crash_time[i] = t0[i] + tau
+                    alive[b] = False
+                    continue
+                x1[b], x2[b] = n1, n2
+                w1[b] = pa + h6 * (va + 2.0 * vb + 2.0 * vc + vd)
+                w2[b] = va + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+                phi_a[b], mu_a[b] = phi_c, mu_c
+                sin_[b], cos_[b] = s_end, c_end
+        for b in range(m):
+            if alive[b]:
+                i = start + b
+                s = state[i]
+                s[YAW], s[YAW_RATE], s[WAVE_POS], s[WAVE_VEL] = x1[b], x2[b], w1[b], w2[b]
+                s[RUDDER] = rudder_at(
+                    dt, mu0[b], target[b], rudder_max[i], servo_tau[i], rate_limit[i], rate_mode
+                )
+                crash_time[i] = math.nan

@@ -54,6 +54,7 @@ naming the field and its allowed range.
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -62,27 +63,13 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from .batch import (
-    C_GAIN1,
-    C_GAIN2,
-    C_PHI1,
-    C_PHI2,
     C_RUDDER_MAX,
-    M_ERROR,
-    M_ERROR_TRUE,
-    M_PHI0,
-    M_PHI0_DOT,
-    M_RATE,
-    M_REF,
-    M_REF1,
-    M_REF2,
-    M_REF3,
-    M_REWARD,
-    M_YAW,
+    INFO_CONTRACT_KEYS,
+    INFO_EXTRA_KEYS,
     OBS_BOUND,
     OBS_SIZE,
     ShipBatch,
 )
-from .dynamics import RUDDER, YAW, YAW_RATE
 from .scenarios import Scenario, apply_overrides, make_scenario, sample
 
 RESET_OPTION_KEYS = ("initial_yaw", "initial_yaw_rate", "model_error")
@@ -90,6 +77,18 @@ RESET_OPTION_KEYS = ("initial_yaw", "initial_yaw_rate", "model_error")
 
 def validate_action(action: Any, n: int | None = None) -> np.ndarray:
     """Return ``action`` as float64 clipped to [-1, 1]; raise ``ValueError`` for bad input."""
+    if (
+        n is None
+        and type(action) is np.ndarray
+        and action.shape == (1,)
+        and action.dtype in _FAST_DTYPES
+    ):
+        # Fast path for what learners and agents pass (~0.5 us instead of ~5 us); same result.
+        v = float(action[0])
+        if math.isfinite(v):
+            out = np.empty(1)
+            out[0] = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+            return out
     expected = (1,) if n is None else (n, 1)
     try:
         arr = np.asarray(action, dtype=np.float64)
@@ -104,41 +103,28 @@ def validate_action(action: Any, n: int | None = None) -> np.ndarray:
     return np.clip(arr.reshape(-1), -1.0, 1.0)
 
 
+_FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
 def info_from_batch(batch: ShipBatch, i: int) -> dict[str, Any]:
-    """The ``info`` dict of ship ``i`` (floats): the model quantities the paper's controllers use."""
-    m = batch.measured[i]
-    p = batch.params[i]
-    s = batch.state[i]
+    """The ``info`` dict of ship ``i`` (floats): the model quantities the paper's controllers use.
+
+    Keys and order: ``INFO_CONTRACT_KEYS``, ``crashed`` (bool), ``INFO_EXTRA_KEYS``, ``step``
+    (int), and ``crash_time`` only after a crash (so info values stay finite, no NaN placeholder).
+    The step kernel wrote the float values into ``batch.info[:, i]``.
+    """
+    values = batch.info[:, i].tolist()
     crashed = bool(batch.crashed[i])
-    info = {
-        "t": float(batch.t[i]),
-        "yaw": float(m[M_YAW]),
-        "yaw_rate": float(m[M_RATE]),
-        "yaw_ref": float(m[M_REF]),
-        "yaw_ref_dot": float(m[M_REF1]),
-        "yaw_ref_ddot": float(m[M_REF2]),
-        "yaw_ref_dddot": float(m[M_REF3]),
-        "error": float(m[M_ERROR]),
-        "rudder": float(s[RUDDER]),
-        "phi0": float(m[M_PHI0]),
-        "phi0_dot": float(m[M_PHI0_DOT]),
-        "phi1": float(p[C_PHI1]),
-        "phi2": float(p[C_PHI2]),
-        "rudder_max": float(p[C_RUDDER_MAX]),
-        "crashed": crashed,
-        # Beyond the contract: truth for metrics, and what the plant really used.
-        "yaw_true": float(s[YAW]),
-        "yaw_rate_true": float(s[YAW_RATE]),
-        "error_true": float(m[M_ERROR_TRUE]),
-        "reward": float(m[M_REWARD]),
-        "action": float(batch.last_action[i]),
-        "plant_phi1": float(p[C_PHI1] * p[C_GAIN1]),
-        "plant_phi2": float(p[C_PHI2] * p[C_GAIN2]),
-        "step": int(batch.steps[i]),
-    }
-    if crashed:  # only then: info values stay finite (no NaN placeholder)
+    info = dict(zip(INFO_CONTRACT_KEYS, values))
+    info["crashed"] = crashed
+    info.update(zip(INFO_EXTRA_KEYS, values[N_CONTRACT:]))
+    info["step"] = int(batch.steps[i])
+    if crashed:
         info["crash_time"] = float(batch.crash_time[i])
     return info
+
+
+N_CONTRACT = len(INFO_CONTRACT_KEYS)
 
 
 class ShipCourseEnv(gym.Env):
@@ -191,13 +177,14 @@ class ShipCourseEnv(gym.Env):
             episode = apply_overrides(episode, dict(options))
         self._episode = episode
         self._batch.reset_row(0, episode, self.np_random)
+        self._n_steps = episode.n_steps
         self._done = False
         self._history.clear()
         info = info_from_batch(self._batch, 0)
         self._record(info)
         if self.render_mode == "human":
             self.render()
-        return self._batch.obs[0].astype(np.float32), info
+        return self._batch.obs[0].copy(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._episode is None or self._done:
@@ -205,20 +192,15 @@ class ShipCourseEnv(gym.Env):
         a = validate_action(action)
         batch = self._batch
         batch.step(a, [self.np_random])
-        terminated = bool(batch.crashed[0])
-        truncated = bool(batch.steps[0] >= batch.n_steps[0]) and not terminated
-        self._done = terminated or truncated
         info = info_from_batch(batch, 0)
-        self._record(info)
-        if self.render_mode == "human":
-            self.render()
-        return (
-            batch.obs[0].astype(np.float32),
-            float(batch.measured[0, M_REWARD]),
-            terminated,
-            truncated,
-            info,
-        )
+        terminated = info["crashed"]
+        truncated = info["step"] >= self._n_steps and not terminated
+        self._done = terminated or truncated
+        if self.render_mode is not None:
+            self._record(info)
+            if self.render_mode == "human":
+                self.render()
+        return batch.obs[0].copy(), info["reward"], terminated, truncated, info
 
     def _record(self, info: dict[str, Any]) -> None:
         if self.render_mode is not None:
