@@ -17,4 +17,10 @@ ENV_ID = "ShipCourse-v0"
 
 if ENV_ID not in registry:
     # No max_episode_steps: the env truncates itself at the scenario's horizon for any dt.
-    register(id=ENV_ID, entry_point="ship_course_env.env:ShipCourseEnv")
+    # gymnasium.make_vec(ENV_ID, num_envs=N) builds the native batched env (one compiled call
+    # steps all N ships) instead of a SyncVectorEnv of N single envs.
+    register(
+        id=ENV_ID,
+        entry_point="ship_course_env.env:ShipCourseEnv",
+        vector_entry_point="ship_course_env.vector_env:ShipCourseVectorEnv",
+    )

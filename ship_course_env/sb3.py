@@ -1,0 +1,139 @@
+"""A stable-baselines3 ``VecEnv`` over the native vector env (``train.py --vec native``).
+
+SB3 resets an env in the same step its episode ends: the returned observation is the new
+episode's first one, and the ended episode's last observation is in
+``infos[i]["terminal_observation"]``, with ``infos[i]["TimeLimit.truncated"]`` True when the
+episode was cut at the horizon rather than ended by a crash. The adapter does this with one
+partial reset (``reset_mask``) of the native env after each step, so all N ships are still
+stepped by one compiled call.
+
+Per-env ``infos`` are small dicts: building the full single-env info for thousands of ships a
+step would cost more than the dynamics. Pass ``info_keys`` to copy chosen keys into them.
+
+Requires the ``train`` extra (stable-baselines3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+
+from .vector_env import ShipCourseVectorEnv
+
+
+class ShipCourseSB3VecEnv(VecEnv):
+    """SB3 view of a :class:`~ship_course_env.vector_env.ShipCourseVectorEnv`."""
+
+    def __init__(self, venv: ShipCourseVectorEnv, info_keys: Iterable[str] = ()) -> None:
+        self.venv = venv
+        self.info_keys = tuple(info_keys)
+        self._actions: np.ndarray | None = None
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+
+    # ---- VecEnv API -------------------------------------------------------------------------
+    def reset(self) -> np.ndarray:
+        seeds = self._seeds
+        seed: int | list[int | None] | None = None if all(s is None for s in seeds) else seeds
+        options = self._options[0] if self._options and self._options[0] else None
+        if any(o != self._options[0] for o in self._options):
+            raise ValueError("per-env reset options differ; the native env takes one options dict")
+        obs, info = self.venv.reset(seed=seed, options=options)
+        self.reset_infos = self._info_dicts(info, np.ones(self.num_envs, dtype=np.bool_))
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_async() must be called before step_wait()")
+        actions = np.asarray(self._actions).reshape(self.num_envs, -1)
+        self._actions = None
+        obs, rewards, terminated, truncated, info = self.venv.step(actions)
+        dones = terminated | truncated
+        infos = self._info_dicts(info, np.ones(self.num_envs, dtype=np.bool_))
+        if dones.any():
+            ended = np.flatnonzero(dones)
+            for i in ended:
+                infos[i]["terminal_observation"] = obs[i].copy()
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            # Same-step reset (SB3's convention); the native env then steps them normally.
+            new_obs, reset_info = self.venv.reset(options={"reset_mask": dones})
+            obs[dones] = new_obs[dones]
+            for i, d in zip(ended, self._info_dicts(reset_info, dones, ended)):
+                self.reset_infos[i] = d
+        return obs, rewards.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        value = getattr(self.venv, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        # One native env serves every index: only a value set for all of them is meaningful.
+        if indices is not None and list(self._get_indices(indices)) != list(range(self.num_envs)):
+            raise ValueError("set_attr on the native vector env applies to all envs at once")
+        setattr(self.venv, attr_name, value)
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]
+
+    # ---- internals --------------------------------------------------------------------------
+    def _info_dicts(
+        self, info: dict[str, Any], mask: np.ndarray, indices: Iterable[int] | None = None
+    ) -> list[dict[str, Any]]:
+        rows = range(self.num_envs) if indices is None else indices
+        if not self.info_keys:
+            return [{} for _ in rows]
+        present = [k for k in self.info_keys if k in info]
+        return [
+            {k: info[k][i].item() for k in present if info["_" + k][i] and mask[i]} for i in rows
+        ]
+
+
+def make_sb3_vec_env(
+    scenario: str = "paper",
+    n_envs: int = 1,
+    seed: int | None = None,
+    monitor: bool = True,
+    info_keys: Iterable[str] = (),
+    **overrides: Any,
+) -> VecEnv:
+    """The native ShipCourse vector env as an SB3 ``VecEnv`` (for PPO, SAC, ... in train.py).
+
+    ``overrides`` are the scenario keywords of ``gymnasium.make("ShipCourse-v0", ...)``. With
+    ``seed``, env ``i`` starts from seed ``seed + i`` (as SB3's ``make_vec_env`` does). With
+    ``monitor`` (default) the result is wrapped in ``VecMonitor`` so episode returns and lengths
+    reach SB3's logger (``ep_rew_mean``), as ``make_vec_env``'s per-env ``Monitor`` would.
+    """
+    venv = ShipCourseVectorEnv(num_envs=n_envs, scenario=scenario, **overrides)
+    env: VecEnv = ShipCourseSB3VecEnv(venv, info_keys=info_keys)
+    if seed is not None:
+        env.seed(seed)
+    if monitor:
+        env = VecMonitor(env)
+    return env
