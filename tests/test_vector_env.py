@@ -109,7 +109,7 @@ def test_truncation_at_horizon_then_reset():
         assert not term.any() and not trunc.any()
     _, _, term, trunc, info = venv.step(zeros)
     assert trunc.all() and not term.any() and np.all(info["t"] == pytest.approx(1.0))
-    obs, rew, term, trunc, info = venv.step(zeros)
+    _, rew, term, trunc, info = venv.step(zeros)
     assert np.all(rew == 0.0) and np.all(info["step"] == 0) and not (term | trunc).any()
 
 
@@ -155,7 +155,7 @@ def test_reset_mask_resets_only_masked_envs():
     for _ in range(5):
         venv.step(np.full((3, 1), 0.5, np.float32))
     mask = np.array([False, True, False])
-    obs, info = venv.reset(options={"reset_mask": mask})
+    _, info = venv.reset(options={"reset_mask": mask})
     assert list(info["_step"]) == [False, True, False]
     assert venv.batch.steps.tolist() == [5, 0, 5]
     _, _, _, _, info = venv.step(np.zeros((3, 1), np.float32))
