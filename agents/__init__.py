@@ -38,6 +38,24 @@ def make_agent(name: str, env: gym.Env, **params: Any) -> Agent:
     return factory(env, **params)
 
 
+# Learned policies (issue 4), imported on first use so that scripted agents need no torch.
+def _learned(algo: str) -> Callable[..., Agent]:
+    def factory(env: gym.Env, **params: Any) -> Agent:
+        from .learned import LEARNED_AGENTS
+
+        return LEARNED_AGENTS[algo](env, **params)
+
+    return factory
+
+
+register_agent(
+    "ppo", _learned("ppo"), "PPO policy (stable-baselines3) from models/; observation only"
+)
+register_agent(
+    "sac", _learned("sac"), "SAC policy (stable-baselines3) from models/; observation only"
+)
+
+
 def _register_builtin() -> None:
     # Imported here so that the registry functions exist before the agent modules load.
     from functools import partial

@@ -1,0 +1,135 @@
+"""Learned policies (PPO, SAC from stable-baselines3) as agents of the common interface.
+
+A saved policy is three files with one stem: ``STEM.zip`` (the SB3 model), ``STEM.json`` (its
+metadata: algorithm, action map, training run) and, when it was trained with observation
+normalization, ``STEM.vecnormalize.pkl``. ``models/`` ships ``ALGO-SCENARIO.*`` for the scenarios
+listed by :func:`shipped_policies`; ``make_agent("ppo", env)`` picks the one for the env's
+scenario and ``make_agent("ppo", env, path=...)`` loads another (``.zip`` or stem).
+
+The agent sees only the observation. Its action goes through the same :class:`ActionMap` as in
+training, computed from the observation and the scenario constants ``dt`` and ``rudder_max``,
+so it acts on the standard env with the standard action space like every other agent.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .base import Agent
+from .training import MODELS_DIR, ActionMap, base_scenario, normalize_obs, scenario_constants
+
+
+def shipped_policies(directory: Path = MODELS_DIR) -> dict[str, list[str]]:
+    """Algorithm -> scenarios with a shipped policy in ``directory``."""
+    out: dict[str, list[str]] = {}
+    for meta in sorted(directory.glob("*.json")):
+        algo, _, scenario = meta.stem.partition("-")
+        if (directory / f"{meta.stem}.zip").exists():
+            out.setdefault(algo, []).append(scenario)
+    return out
+
+
+def policy_path(algo: str, env: gym.Env, directory: Path = MODELS_DIR) -> Path:
+    """The shipped policy file for ``env``'s scenario (``NAME-random`` uses ``NAME``'s)."""
+    scenario = base_scenario(env.unwrapped.scenario.name)
+    path = directory / f"{algo}-{scenario}.zip"
+    if not path.exists():
+        have = shipped_policies(directory).get(algo, [])
+        raise FileNotFoundError(
+            f"no shipped {algo} policy for scenario {scenario!r}: {path} does not exist "
+            f"(shipped for: {', '.join(have) or 'none'}); train one with "
+            f"'python train.py --algo {algo} --scenario {scenario}' and pass path=..."
+        )
+    return path
+
+
+def load_policy(path: str | Path, algo: str) -> tuple[Any, Any, ActionMap, dict[str, Any]]:
+    """Load ``(model, obs_rms or None, action map, metadata)`` from a saved policy.
+
+    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` naming the path for a
+    corrupt or mismatched one.
+    """
+    from stable_baselines3 import PPO, SAC
+
+    path = Path(path)
+    zip_path = path if path.suffix == ".zip" else path.with_name(path.name + ".zip")
+    stem = zip_path.with_suffix("")
+    meta_path = stem.with_suffix(".json")
+    for p in (zip_path, meta_path):
+        if not p.exists():
+            raise FileNotFoundError(f"learned policy file {p} does not exist")
+    try:
+        meta = json.loads(meta_path.read_text())
+        action_map = ActionMap(**meta["action_map"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"policy metadata {meta_path} is corrupt or incomplete: {exc}") from None
+    if meta.get("algo") != algo:
+        raise ValueError(f"{zip_path} holds a {meta.get('algo')!r} policy, not {algo!r}")
+    if not zipfile.is_zipfile(zip_path):
+        raise ValueError(f"learned policy file {zip_path} is corrupt (not an SB3 zip archive)")
+    try:
+        model = {"ppo": PPO, "sac": SAC}[algo].load(str(zip_path), device="cpu")
+    except Exception as exc:  # SB3 raises many kinds for a damaged archive
+        raise ValueError(f"learned policy file {zip_path} is corrupt: {exc}") from None
+    obs_rms = None
+    if meta.get("normalization"):
+        norm_path = zip_path.with_name(meta["normalization"])
+        if not norm_path.exists():
+            raise FileNotFoundError(f"normalization statistics {norm_path} do not exist")
+        try:
+            with norm_path.open("rb") as fh:
+                vecnorm = pickle.load(fh)
+        except Exception as exc:
+            raise ValueError(f"normalization file {norm_path} is corrupt: {exc}") from None
+        obs_rms = vecnorm.obs_rms if getattr(vecnorm, "norm_obs", False) else None
+    return model, obs_rms, action_map, meta
+
+
+class LearnedAgent(Agent):
+    """A trained SB3 policy acting deterministically on the observation only."""
+
+    uses_model = False
+    algo = ""
+
+    def __init__(self, env: gym.Env, path: str | Path | None = None) -> None:
+        super().__init__(env)
+        self.path = Path(path) if path is not None else policy_path(self.algo, env)
+        self.model, self.obs_rms, self.action_map, self.metadata = load_policy(self.path, self.algo)
+        self.dt, self.rudder_max = scenario_constants(env)
+        space = self.model.observation_space
+        if space.shape != env.observation_space.shape:
+            raise ValueError(
+                f"{self.path}: policy observation shape {space.shape} does not match "
+                f"the env's {env.observation_space.shape}"
+            )
+
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        """Policy action on the (normalized) observation, mapped to the standard action space."""
+        obs = np.asarray(observation, dtype=np.float32)
+        x = normalize_obs(obs, self.obs_rms) if self.obs_rms is not None else obs
+        learner_action, _ = self.model.predict(x, deterministic=True)
+        return self.action_map.to_env(learner_action, obs, self.dt, self.rudder_max)
+
+
+class PPOAgent(LearnedAgent):
+    """PPO policy (stable-baselines3) trained by train.py."""
+
+    name = "ppo"
+    algo = "ppo"
+
+
+class SACAgent(LearnedAgent):
+    """SAC policy (stable-baselines3) trained by train.py."""
+
+    name = "sac"
+    algo = "sac"
+
+
+LEARNED_AGENTS: dict[str, type[LearnedAgent]] = {"ppo": PPOAgent, "sac": SACAgent}

@@ -1,0 +1,38 @@
+# SAC hyperparameters in the RL Zoo format: one block per scenario (base name; train.py trains on
+# its randomized variant) and a `default` block for the others and for `python -m rl_zoo3.train`.
+# Starting point: RL Zoo's tuned Pendulum-v1 block (MlpPolicy, learning_rate 1e-3, 2e4 steps,
+# SB3 defaults otherwise: buffer 1e6, batch 256, tau 0.005, gamma 0.99, ent_coef auto,
+# learning_starts 100, train_freq 1, gradient_steps 1).
+# Changes and why are in the comments; the measurements are in notes/learners_readme_section.md.
+
+default: &default
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 300000
+  learning_starts: 1000
+  # CPU budget: one gradient step per 4 env steps on a 64x64 network (SB3's default 256x256
+  # with one step per env step ran at about 15 steps/s on the shared machine).
+  train_freq: 4
+  gradient_steps: 1
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  env_wrapper:
+    - agents.training.LearnerAction: {mode: angle, power: 1.0}
+
+paper:
+  <<: *default
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    scenario: paper-random
+  env_wrapper:
+    - agents.training.LearnerAction: {mode: angle, power: 3.0}
+
+# Real ship: the rudder acts through a 1 s servo and a 5 deg/s rate limit on a ship with a 27 s
+# time constant, so a turn shows in the heading after tens of seconds: gamma 0.99 (a 10 s horizon
+# at dt = 0.1 s) left the deterministic policy spinning after 40k steps; 0.999 is 100 s.
+frigate-turns:
+  <<: *default
+  n_timesteps: !!float 2e5
+  gamma: 0.999
+  env_kwargs:
+    scenario: frigate-turns-random

@@ -1,0 +1,211 @@
+"""train.py: tiny runs of each algorithm, resume after an interruption, user errors, rl_zoo3."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from agents import training as T
+
+ROOT = Path(__file__).resolve().parent.parent
+# train.py is a script at the repository root, not in a package: load it by path.
+_spec = importlib.util.spec_from_file_location("train", ROOT / "train.py")
+train = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(train)
+
+# Tiny budgets: 20 steps of frigate at dt = 0.1 s per episode (horizon 2 s), so that the held-out
+# evaluation (which uses the same --env task overrides) is quick too.
+TINY = [
+    "--scenario",
+    "frigate-turns",
+    "--env",
+    "horizon=2",
+    "--no-progress",
+    "--eval-episodes",
+    "2",
+]
+PPO_TINY = ["--algo", "ppo", *TINY, "--n-envs", "2", "--hp", "n_steps=64", "--hp", "batch_size=64"]
+SAC_TINY = ["--algo", "sac", *TINY, "--hp", "learning_starts=50", "--hp", "batch_size=32"]
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+@pytest.mark.parametrize("argv", [PPO_TINY, SAC_TINY], ids=["ppo", "sac"])
+def test_tiny_run_writes_model_and_metadata(tmp_path: Path, argv: list[str]) -> None:
+    out = tmp_path / "run"
+    assert train.main([*argv, "--timesteps", "256", "--out", str(out)]) == 0
+    for name in ("best.zip", "best.json", "final.zip", "final.json", "metadata.json"):
+        assert (out / name).is_file(), name
+    assert (out / "checkpoints" / "state.json").is_file()
+    assert any((out / "tb").iterdir()), "no TensorBoard log"
+    meta = json.loads((out / "metadata.json").read_text())
+    for key in (
+        "algo",
+        "scenario",
+        "config",
+        "seed",
+        "steps",
+        "wall_time_s",
+        "versions",
+        "git_commit",
+        "final_eval",
+        "action_map",
+    ):
+        assert key in meta, key
+    assert meta["algo"] == argv[1] and meta["scenario"] == "frigate-turns"
+    assert meta["steps"] >= 256
+    assert meta["train_scenario"] == "frigate-turns-random"
+    assert {"canonical/return", "random/return", "random/crashed"} <= set(meta["final_eval"])
+    assert meta["versions"]["stable-baselines3"] != "not installed"
+    if argv[1] == "sac":
+        assert (out / "checkpoints" / "last_replay_buffer.pkl").is_file()
+
+
+class Interrupt(Exception):
+    """Stands in for a kill right after a checkpoint."""
+
+
+def test_resume_continues_the_step_count(tmp_path: Path, monkeypatch, capsys) -> None:
+    out = tmp_path / "run"
+    argv = [*SAC_TINY, "--timesteps", "300", "--checkpoint-every", "100", "--out", str(out)]
+    real_save = T.ResumableCheckpoint.save
+
+    def save_then_die(self: T.ResumableCheckpoint) -> None:
+        real_save(self)
+        raise Interrupt
+
+    monkeypatch.setattr(T.ResumableCheckpoint, "save", save_then_die)
+    with pytest.raises(Interrupt):
+        train.main(argv)
+    monkeypatch.setattr(T.ResumableCheckpoint, "save", real_save)
+    state = json.loads((out / "checkpoints" / "state.json").read_text())
+    done = state["num_timesteps"]
+    assert 100 <= done < 300
+    assert not (out / "metadata.json").exists()
+    capsys.readouterr()
+
+    assert train.main([*argv, "--resume"]) == 0
+    assert f"resuming at step {done} of 300" in capsys.readouterr().out
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["steps"] == 300  # the same total, not 300 more
+    # The replay buffer came back too: it holds the pre-interruption transitions.
+    from stable_baselines3 import SAC
+
+    model = SAC.load(out / "final.zip")
+    model.load_replay_buffer(out / "checkpoints" / "last_replay_buffer.pkl")
+    assert model.replay_buffer.size() == 300
+
+
+def test_resume_without_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="no checkpoint"):
+        train.main([*SAC_TINY, "--timesteps", "100", "--out", str(tmp_path / "none"), "--resume"])
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--algo", "dqn", "--scenario", "paper"], "unknown algorithm 'dqn'"),
+        (["--algo", "ppo", "--scenario", "atlantis"], "unknown scenario 'atlantis'"),
+        (["--algo", "ppo", "--scenario", "paper", "--vec", "native"], "vector_env"),
+        (["--algo", "ppo", "--scenario", "paper", "--vec", "threads"], "unknown vector env"),
+        (["--algo", "ppo", "--scenario", "paper", "--timesteps", "0"], "--timesteps=0"),
+        (["--algo", "ppo", "--scenario", "paper", "--env", "dt=-1"], "dt=-1"),
+        (["--algo", "ppo", "--scenario", "paper", "--config", "/nonexistent.yml"], "cannot read"),
+        (["--algo", "ppo", "--scenario", "paper", "--env", "horizon"], "expected KEY=VALUE"),
+    ],
+)
+def test_user_errors_are_value_errors(tmp_path: Path, args, message) -> None:
+    with pytest.raises(ValueError, match=re.escape(message)):
+        train.main([*args, "--out", str(tmp_path / "out")])
+
+
+def test_user_error_exits_nonzero_without_traceback(tmp_path: Path) -> None:
+    r = run_cli("--algo", "ppo", "--scenario", "atlantis", "--out", str(tmp_path / "out"))
+    assert r.returncode != 0
+    assert "unknown scenario 'atlantis'" in r.stderr and "paper-random" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_unwritable_out_dir(tmp_path: Path) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(ValueError, match=re.escape(str(blocker))):
+        train.main(["--algo", "ppo", "--scenario", "paper", "--out", str(blocker / "sub")])
+
+
+def test_help_explains_every_option() -> None:
+    r = run_cli("--help")
+    assert r.returncode == 0
+    for opt in (
+        "--algo",
+        "--scenario",
+        "--timesteps",
+        "--seed",
+        "--n-envs",
+        "--config",
+        "--out",
+        "--resume",
+        "--vec",
+    ):
+        assert opt in r.stdout
+
+
+def test_config_blocks() -> None:
+    paper = T.load_config("ppo", "paper-random")
+    assert paper["_block"] == "paper" and paper["env_kwargs"]["scenario"] == "paper-random"
+    assert T.load_config("sac", "mariner-slowdown")["_block"] == "default"
+    assert T.wrapper_kwargs(paper)["power"] == 3.0
+
+
+def test_rl_zoo_smoke(tmp_path: Path) -> None:
+    """The RL Zoo trains with our config file (its 'default' block) and env package."""
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rl_zoo3.train",
+            "--algo",
+            "sac",
+            "--env",
+            "ShipCourse-v0",
+            "--gym-packages",
+            "ship_course_env",
+            "-conf",
+            str(ROOT / "configs" / "sac.yml"),
+            "-n",
+            "200",
+            "-f",
+            str(tmp_path),
+            "--eval-freq",
+            "-1",
+            "--env-kwargs",
+            "horizon:0.1",
+            "-params",
+            "learning_starts:50",
+            "batch_size:32",
+            "--seed",
+            "0",
+            "--verbose",
+            "0",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert list(tmp_path.glob("sac/ShipCourse-v0_*/ShipCourse-v0.zip"))
