@@ -211,7 +211,7 @@ def _check_number(name: str, value: Any, bounds: tuple[float, float, bool] | Non
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         kind = "an integer" if integer else "a number"
         raise ValueError(f"{name}={value!r}: must be {kind} in {_range_text(name, bounds)}")
-    if integer and int(value) != value:
+    if integer and not (math.isfinite(value) and int(value) == value):
         raise ValueError(f"{name}={value!r}: must be an integer in {_range_text(name, bounds)}")
     v = int(value) if integer else float(value)
     if (
