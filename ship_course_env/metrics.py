@@ -4,7 +4,9 @@ An episode is described by per-step arrays, one entry per env step, sampled *aft
 (the ``info`` the step returns), so ``reward[k]`` is the reward earned on the step that ends at
 ``t[k]``. The reset state (``t0``, ``rudder0``) closes the first interval. Time integrals use the
 right-rectangle rule with ``dt_k = t[k] - t[k-1]`` (``t[-1] := t0``): each sample stands for the
-interval that ends at it, exactly as the reward does.
+interval that ends at it, exactly as the reward does. A step that ends in a crash reports the
+crash time, which may equal the previous sample's time (a zero-length interval: it adds nothing
+to the integrals, but its error still counts in ``max_error``).
 
 | metric              | definition                                                              |
 |---------------------|-------------------------------------------------------------------------|
@@ -120,9 +122,12 @@ def episode_metrics(
         raise ValueError(f"wall_time={wall_time!r}: must be a finite number >= 0")
 
     dt = np.diff(t_arr, prepend=t0)
-    if np.any(dt <= 0.0):
-        raise ValueError("t must increase strictly, starting after t0")
+    if np.any(dt < 0.0):
+        raise ValueError("t must not decrease, and must start at or after t0")
     duration = float(dt.sum())
+    # Time weights of the averages; every sample at t0 (a crash at the very start) has no
+    # duration, and the averages become plain means over the samples.
+    w = dt / duration if duration > 0.0 else np.full(n, 1.0 / n)
     abs_e = np.abs(e)
     u = mu / mu_max
     after = (t_arr - t0) >= transient - 1e-12 * max(1.0, abs(transient))
@@ -134,11 +139,11 @@ def episode_metrics(
         ct = None
     return {
         "return": float(r.sum()),
-        "rmse": math.sqrt(float(np.sum(e * e * dt)) / duration),
+        "rmse": math.sqrt(float(np.sum(e * e * w))),
         "max_error": float(abs_e[after].max()) if np.any(after) else None,
         "iae": float(np.sum(abs_e * dt)),
         "itae": float(np.sum((t_arr - t0) * abs_e * dt)),
-        "rudder_effort": float(np.sum(u * u * dt)) / duration,
+        "rudder_effort": float(np.sum(u * u * w)),
         "rudder_activity": float(np.sum(np.abs(np.diff(u, prepend=rudder0 / mu_max[0])))),
         "time_at_limit": float(np.sum(dt[np.abs(u) >= 1.0 - limit_tolerance])),
         "crashed": bool(crashed),

@@ -180,6 +180,10 @@ def test_robustness_sweep(registered, tmp_path):
     )
     rob = [s for s in res.summary if s["sweep"] == "robustness"]
     assert [s["model_error"] for s in rob] == [-0.1, 0.0, 0.1]
+    # the 0% point is the main episode (run once), the others are episodes of their own
+    assert len(res.episodes) == 3
+    main_paper = next(s for s in res.summary if s["sweep"] == "main")
+    assert rob[1]["return"] == main_paper["return"]
     assert (tmp_path / "robustness.png").stat().st_size > 0
     assert "against the relative model error" in (tmp_path / "results.md").read_text()
 
@@ -210,7 +214,9 @@ def test_default_plan_seeds_and_sweep_size():
     assert per[("main", "paper-random")] == set(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 10))
     assert len(per[("main", "frigate-waves")]) == 10
     rob = [t for t in tasks if t.sweep == "robustness"]
-    assert len(rob) == 2 * 11 * 2
+    # 2 scenarios x 11 errors x 2 agents, less the paper's 0% point: the main episode serves
+    assert len(rob) == 2 * 11 * 2 - 2
+    assert {t.scenario for t in rob if t.model_error == 0.0} == {"frigate-turns"}
     assert sorted({t.model_error for t in rob}) == [
         -0.2,
         -0.1,

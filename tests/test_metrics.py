@@ -75,6 +75,19 @@ def test_rudder_start_and_per_step_limit():
     assert per_step["rudder_effort"] == pytest.approx((1.0 + 0.25) / 2)
 
 
+def test_zero_length_crash_step():
+    # The crash is detected at the start of the last step: same t as the previous sample.
+    m = episode_metrics([0.5, 1.0, 1.0], [1.0, 1.0, 9.0], [0, 0, 0], 1.0, [1, 1, 0], crashed=True)
+    assert m["rmse"] == pytest.approx(1.0) and m["iae"] == pytest.approx(1.0)
+    assert m["max_error"] == 9.0 and m["crash_time"] == 1.0 and m["steps"] == 3
+    # every sample at t0: the averages are plain means, the integrals are zero
+    m = episode_metrics([0.0, 0.0], [3.0, 4.0], [0, 5.0], 10.0, [0, 0], crashed=True)
+    assert m["rmse"] == pytest.approx(math.sqrt(12.5)) and m["rudder_effort"] == pytest.approx(
+        0.125
+    )
+    assert m["iae"] == 0.0 and m["itae"] == 0.0
+
+
 def test_crash_time():
     assert metrics(crashed=True)["crash_time"] == 2.0
     m = metrics(crashed=True, crash_time=1.93, wall_time=0.25)
@@ -86,7 +99,7 @@ def test_crash_time():
     [
         ({"error_true": [1.0, math.nan, 0.0, 0.0]}, "error_true"),
         ({"reward": [1.0, 2.0]}, "reward has 2 entries"),
-        ({"t": [0.5, 0.5, 1.0, 2.0]}, "increase"),
+        ({"t": [0.5, 0.4, 1.0, 2.0]}, "decrease"),
         ({"rudder_max": 0.0}, "rudder_max"),
         ({"transient": -1.0}, "transient"),
         ({"t": []}, "empty"),

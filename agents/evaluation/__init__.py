@@ -62,6 +62,7 @@ from .runner import (
     plan,
     run_task,
     seeds_for,
+    shared_zero_error,
     validate_names,
 )
 
@@ -217,6 +218,15 @@ def run_evaluation(
         if not console.is_terminal:  # piped to a log: rich would wrap the table at 80 columns
             console = Console(width=160)
 
+    shared = (
+        shared_zero_error(
+            scenario_names, seeds, env_kwargs=kwargs, robustness_scenarios=robustness_scenarios,
+            robustness_errors=robustness_errors, robustness_seeds=robustness_seeds,
+        )
+        if robustness
+        else set()
+    )  # fmt: skip
+
     meta: dict[str, Any] = {
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "command": list(command) if command is not None else None,
@@ -230,6 +240,7 @@ def run_evaluation(
             "scenarios": list(robustness_scenarios),
             "model_errors": list(robustness_errors),
             "seeds": robustness_seeds,
+            "zero_error_from_main": sorted(f"{sc}:{sd}" for sc, sd in shared),
         }
         if robustness
         else {"enabled": False},
@@ -252,7 +263,13 @@ def run_evaluation(
 
     def save(final: bool) -> list[dict[str, Any]]:
         ordered = sort_episodes(episodes, agent_names, scenario_names)
-        summary = group_summaries(ordered, agent_names, scenario_names)
+        # The sweep's 0% points that are main-sweep episodes count in both summaries.
+        reused = [
+            {**ep, "sweep": "robustness"}
+            for ep in ordered
+            if ep["sweep"] == "main" and (ep["scenario"], ep["seed"]) in shared
+        ]
+        summary = group_summaries(ordered + reused, agent_names, scenario_names)
         if out is not None:
             meta.update(
                 wall_time=time.perf_counter() - start,

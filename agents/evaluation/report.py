@@ -94,6 +94,13 @@ def robustness_grid(
     return errors, [(sc, ag, cells) for (sc, ag), cells in rows.items()]
 
 
+def _where(item: Mapping[str, Any]) -> str:
+    text = f"{item['scenario']} seed {item['seed']}"
+    if item.get("sweep") == "robustness":
+        text += f" (model error {_pct(item['model_error'])})"
+    return text
+
+
 def _pct(err: float) -> str:
     return f"{err * 100:+g}%" if err else "0%"
 
@@ -134,10 +141,7 @@ def print_tables(
     for item in skipped:
         console.print(f"[yellow]skipped[/] {item['agent']} on {item['scenario']}: {item['reason']}")
     for item in failed:
-        console.print(
-            f"[red]failed[/] {item['agent']} on {item['scenario']} seed {item['seed']}: "
-            f"{item['reason']}"
-        )
+        console.print(f"[red]failed[/] {item['agent']} on {_where(item)}: {item['reason']}")
 
 
 def markdown(
@@ -170,7 +174,5 @@ def markdown(
     for item in skipped:
         lines.append(f"- skipped {item['agent']} on {item['scenario']}: {item['reason']}")
     for item in failed:
-        lines.append(
-            f"- failed {item['agent']} on {item['scenario']} seed {item['seed']}: {item['reason']}"
-        )
+        lines.append(f"- failed {item['agent']} on {_where(item)}: {item['reason']}")
     return "\n".join(lines).rstrip() + "\n"

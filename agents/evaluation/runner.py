@@ -2,9 +2,10 @@
 worker that runs one episode.
 
 Every agent runs on the same env (``ShipCourse-v0`` built by ``gymnasium.make`` with the same
-overrides), the same seeds and the same reward. Seeds are held out from training: evaluation
-seeds are ``EVAL_SEED_BASE + k`` (10 000 and up), and ``train.py`` seeds its environments and
-its periodic evaluations below that.
+overrides), the same seeds and the same reward. Seeds are held out: evaluation seeds are
+``EVAL_SEED_BASE + k`` (10 000 and up). Training (``agents.training``) seeds its envs with the
+small run seed (``seed + i``) and selects its best model on seeds from 1 000 003 up, so no
+benchmark seed was used either to train a policy or to pick one.
 """
 
 from __future__ import annotations
@@ -111,6 +112,33 @@ def validate_names(
     return chosen_agents, chosen_scenarios
 
 
+def shared_zero_error(
+    scenarios: Sequence[str],
+    seeds: int | None = None,
+    *,
+    env_kwargs: Mapping[str, Any] | None = None,
+    robustness_scenarios: Sequence[str] = ROBUSTNESS_SCENARIOS,
+    robustness_errors: Sequence[float] = ROBUSTNESS_ERRORS,
+    robustness_seeds: int = 1,
+) -> set[tuple[str, int]]:
+    """``(scenario, seed)`` pairs whose 0% point of the sweep is a main-sweep episode.
+
+    With no model error the sweep's env is the main run's env, so the main episode is reused
+    (counted in the sweep's summary, run and stored once) instead of being run again.
+    """
+    base = dict(env_kwargs or {})
+    if 0.0 not in [float(e) for e in robustness_errors] or "model_error" in base:
+        return set()
+    shared = set()
+    for name in robustness_scenarios:
+        if name not in scenarios:
+            continue
+        scenario = make_scenario(name, **base)
+        main_seeds = set(seeds_for(scenario, seeds))
+        shared |= {(name, s) for s in seeds_for(scenario, robustness_seeds) if s in main_seeds}
+    return shared
+
+
 def plan(
     agents: Sequence[str],
     scenarios: Sequence[str],
@@ -124,7 +152,8 @@ def plan(
 ) -> list[EpisodeTask]:
     """Every episode of a run, longest first (so that two workers finish together).
 
-    The first seed of each main-sweep scenario keeps its trajectory for the figures.
+    The first seed of each main-sweep scenario keeps its trajectory for the figures; the sweep's
+    0% points that :func:`shared_zero_error` finds in the main sweep are not run twice.
     """
     base = tuple(sorted((env_kwargs or {}).items()))
     tasks: list[EpisodeTask] = []
@@ -136,11 +165,17 @@ def plan(
                     EpisodeTask(agent, name, seed, MAIN, base, record=k == 0, cost=scenario.n_steps)
                 )
     if robustness:
+        shared = shared_zero_error(
+            scenarios, seeds, env_kwargs=dict(base), robustness_scenarios=robustness_scenarios,
+            robustness_errors=robustness_errors, robustness_seeds=robustness_seeds,
+        )  # fmt: skip
         for name in robustness_scenarios:
             for err in robustness_errors:
                 overrides = tuple(sorted({**dict(base), "model_error": float(err)}.items()))
                 scenario = make_scenario(name, **dict(overrides))
                 for seed in seeds_for(scenario, robustness_seeds):
+                    if float(err) == 0.0 and (name, seed) in shared:
+                        continue
                     for agent in agents:
                         tasks.append(
                             EpisodeTask(
