@@ -264,6 +264,16 @@ def test_cli_small_run(registered, tmp_path, capsys):
     assert "t-zero" in capsys.readouterr().out
 
 
+def test_cli_reproduce_paper_calls_agents_paper(monkeypatch, tmp_path):
+    # The flag is wired to agents.paper.reproduce (the reproduction itself is tested there).
+    from agents import paper
+
+    calls = []
+    monkeypatch.setattr(paper, "reproduce", lambda out_dir: calls.append(Path(out_dir)))
+    assert main(["--reproduce-paper", "--out", str(tmp_path / "p")]) == 0
+    assert calls == [tmp_path / "p"]
+
+
 def test_evaluate_script_exit_code():
     # The real script in a fresh interpreter: exit code 2 and a message, no traceback.
     proc = subprocess.run(

@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -338,7 +339,7 @@ def run_evaluation(
     if interrupted:
         console.print(f"[yellow]interrupted[/]: {len(episodes)} of {len(tasks)} episodes kept")
     if out is not None:
-        console.print(f"results in {out}/ ({meta['wall_time']:.1f} s)")
+        console.print(escape(f"results in {out}/ ({meta['wall_time']:.1f} s)"))
     return EvaluationResult(meta, episodes, summary, skipped_list, failed, interrupted, paths)
 
 

@@ -23,6 +23,10 @@ from . import (
     default_out_dir,
     run_evaluation,
 )
+from .output import prepare_out_dir
+
+#: Where ``--reproduce-paper`` writes without ``--out`` (the default of ``agents.paper``).
+PAPER_OUT = "results/paper"
 
 
 def _positive_float(text: str) -> float:
@@ -131,21 +135,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--reproduce-paper",
         action="store_true",
-        help="instead of the benchmark, regenerate the paper's Figs. 2-5, the dt-convergence "
-        "table and the claims table (agents.paper) into --out",
+        help="instead of the benchmark, regenerate the paper's Figs. 2-5, the overlay, the "
+        "dt-convergence table and the claims table (agents.paper.reproduce) into --out "
+        f"(default: {PAPER_OUT}); the other options do not apply",
     )
     return parser
 
 
-def _reproduce_paper(out: Path) -> int:
-    # Imported here: the reproduction (agents.paper, the scripted-controllers issue) is only
-    # needed for this flag.
+def _reproduce_paper(out: Path | None) -> int:
+    # Imported here: the paper reproduction (agents.paper, the scripted-controllers issue) is
+    # only needed for this flag.
+    from agents import paper
+
+    target = Path(PAPER_OUT) if out is None else out
     try:
-        from agents import paper
-    except ImportError as exc:
-        print(f"evaluate.py: error: --reproduce-paper needs agents.paper: {exc}", file=sys.stderr)
+        prepare_out_dir(target)
+        paper.reproduce(target)
+    except (OSError, ValueError) as exc:
+        print(f"evaluate.py: error: {exc}", file=sys.stderr)
         return 1
-    paper.reproduce(out)
     return 0
 
 
@@ -153,9 +161,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    out = args.out if args.out is not None else default_out_dir()
     if args.reproduce_paper:
-        return _reproduce_paper(out)
+        return _reproduce_paper(args.out)
+    out = args.out if args.out is not None else default_out_dir()
     robustness = args.robustness if args.robustness is not None else args.scenarios is None
     env_kwargs = {"horizon": args.horizon} if args.horizon is not None else {}
     command = ["evaluate.py", *(sys.argv[1:] if argv is None else argv)]

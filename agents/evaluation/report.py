@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 MAIN_COLUMNS = (
@@ -34,6 +35,8 @@ def _num(x: float | None, digits: int = 3) -> str:
         return "-"
     if x == 0.0:
         return "0"
+    if 10**digits <= abs(x) < 1e7:  # 39993, not 3.999e+04
+        return f"{x:.0f}"
     return f"{x:.{digits}g}"
 
 
@@ -116,7 +119,8 @@ def print_tables(
     if rows:
         table = Table(title="ShipCourse benchmark (mean over seeds ± 95% CI)", show_lines=False)
         for _, header in MAIN_COLUMNS:
-            table.add_column(header, justify="left" if header in ("scenario", "agent") else "right")
+            left = header in ("scenario", "agent")
+            table.add_column(escape(header), justify="left" if left else "right", no_wrap=left)
         previous = None
         for row in rows:
             if previous is not None and row[0] != previous:
@@ -126,9 +130,9 @@ def print_tables(
         console.print(table)
     errors, grid = robustness_grid(summary)
     if grid:
-        table = Table(title="Robustness: RMSE [rad] against the relative model error")
-        table.add_column("scenario")
-        table.add_column("agent")
+        table = Table(title=escape("Robustness: RMSE [rad] against the relative model error"))
+        table.add_column("scenario", no_wrap=True)
+        table.add_column("agent", no_wrap=True)
         for err in errors:
             table.add_column(_pct(err), justify="right")
         previous = None
@@ -139,9 +143,11 @@ def print_tables(
             table.add_row(scenario, agent, *(cells.get(e, "-") for e in errors))
         console.print(table)
     for item in skipped:
-        console.print(f"[yellow]skipped[/] {item['agent']} on {item['scenario']}: {item['reason']}")
+        console.print(
+            f"[yellow]skipped[/] {item['agent']} on {item['scenario']}: {escape(item['reason'])}"
+        )
     for item in failed:
-        console.print(f"[red]failed[/] {item['agent']} on {_where(item)}: {item['reason']}")
+        console.print(f"[red]failed[/] {item['agent']} on {_where(item)}: {escape(item['reason'])}")
 
 
 def markdown(
