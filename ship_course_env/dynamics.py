@@ -102,11 +102,52 @@ def rudder_at(
     return rudder0 + sign * min(rate_limit * tau, gap)
 
 
-# Ships integrated side by side: one ship's RK4 stages form a serial chain of dependent floating-
-# point operations (latency bound, ~150 cycles a substep), so ``advance`` steps a block of ships
-# through each substep together and the CPU overlaps their independent chains. Block-sized
-# scratch arrays stay in L1.
+@numba.njit(cache=True, inline="always")
+def rudder_is_held(servo_tau: float, rate_limit: float, rate_mode: bool) -> bool:
+    """True when :func:`rudder_at` returns the command for every ``tau`` (no servo, no rate limit)."""
+    return (not rate_mode) and servo_tau <= 0.0 and math.isinf(rate_limit)
+
+
+# Ships are integrated side by side, a block of ``BLOCK`` at a time: one ship's RK4 stages are a
+# serial chain of dependent operations (latency bound), but the same stage over many ships is
+# independent work that LLVM turns into SIMD code. Each substep makes three passes over the
+# block: the rudder gain at the substep's mid and end points (the paper sinusoid by rotation,
+# other schedules through phi0_at), the rudder there (rudder_at, only for ships whose rudder
+# moves within the interval), then the RK4 update, branch-free so that it vectorizes. The
+# block's working set lives in one scratch array, one row of ``BLOCK`` lanes per quantity.
 BLOCK = 64
+(
+    R_YAW,
+    R_RATE,
+    R_WPOS,
+    R_WVEL,
+    R_MU_A,
+    R_PHI_A,
+    R_MU_B,
+    R_PHI_B,
+    R_MU_C,
+    R_PHI_C,
+    R_P1,
+    R_P2,
+    R_OM2,
+    R_DAMP,
+    R_WIND,
+    R_INPUT,
+    R_LIMIT,
+    R_ALIVE,
+    R_CRASH_TAU,
+    R_CRASH_MU,
+    R_SIN,
+    R_COS,
+    R_ROT_SIN,
+    R_ROT_COS,
+    R_GAIN,
+    R_LEVEL,
+    R_OFFSET,
+    R_MU0,
+    R_TARGET,
+) = range(29)
+N_ROWS = 29
 
 
 @numba.njit(cache=True, inline="always")
@@ -117,7 +158,7 @@ def _phi0_start(
 
     The paper schedule ``level (sin(omega t - phase) + offset)`` is evaluated on the substep grid
     ``t0 + j h/2`` by rotating ``(sin, cos)`` with the angle-addition formulas: 4 trigonometric
-    calls a control step instead of 3 a substep, with a rounding drift of a few ulp over a step
+    calls a control step instead of 2 a substep, with a rounding drift of a few ulp over a step
     (far below the integrator's 1e-6). Other kinds return zeros and use :func:`phi0_at` directly.
     """
     if kind != PAPER:
@@ -125,6 +166,70 @@ def _phi0_start(
     arg = params[1] * t0 - params[2]
     rot = params[1] * half_step
     return math.sin(arg), math.cos(arg), math.sin(rot), math.cos(rot)
+
+
+@numba.njit(cache=True, fastmath={"contract"})
+def _rk4_substep(w: np.ndarray, m: int, h: float, tau: float) -> None:
+    # One RK4 substep of every lane: yaw' = yaw_rate, yaw_rate' = eq. (3), and the wave filter
+    # (pos' = vel, vel' = input - w0^2 pos - 2 lambda w0 vel). Crashed lanes are frozen by selects
+    # (no branches, so the loop vectorizes); a lane that crashes now records the substep's
+    # start time and rudder. ``contract`` lets LLVM fuse multiply-adds (same code for every
+    # lane and batch size, so a ship's result does not depend on its neighbours).
+    half = 0.5 * h
+    h6 = h / 6.0
+    B = BLOCK
+    for b in range(m):
+        ya, ra, pa, va = w[R_YAW * B + b], w[R_RATE * B + b], w[R_WPOS * B + b], w[R_WVEL * B + b]
+        mu_a, phi_a = w[R_MU_A * B + b], w[R_PHI_A * B + b]
+        mu_b, phi_b = w[R_MU_B * B + b], w[R_PHI_B * B + b]
+        mu_c, phi_c = w[R_MU_C * B + b], w[R_PHI_C * B + b]
+        q1, q2 = w[R_P1 * B + b], w[R_P2 * B + b]
+        om2, dmp = w[R_OM2 * B + b], w[R_DAMP * B + b]
+        wnd, inp = w[R_WIND * B + b], w[R_INPUT * B + b]
+        a2 = yaw_acceleration(ra, mu_a, phi_a, q1, q2, wnd + va)
+        a4 = inp - om2 * pa - dmp * va
+        rb, pb, vb = ra + half * a2, pa + half * va, va + half * a4
+        b2 = yaw_acceleration(rb, mu_b, phi_b, q1, q2, wnd + vb)
+        b4 = inp - om2 * pb - dmp * vb
+        rc, pc, vc = ra + half * b2, pa + half * vb, va + half * b4
+        c2 = yaw_acceleration(rc, mu_b, phi_b, q1, q2, wnd + vc)
+        c4 = inp - om2 * pc - dmp * vc
+        rd, pd, vd = ra + h * c2, pa + h * vc, va + h * c4
+        d2 = yaw_acceleration(rd, mu_c, phi_c, q1, q2, wnd + vd)
+        d4 = inp - om2 * pd - dmp * vd
+        n1 = ya + h6 * (ra + 2.0 * rb + 2.0 * rc + rd)
+        n2 = ra + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        alive = w[R_ALIVE * B + b] > 0.0
+        # Crash: |yaw_rate| above the limit or a non-finite value (NaN fails both comparisons).
+        ok = alive & (abs(n1) < math.inf) & (abs(n2) <= w[R_LIMIT * B + b])
+        newly = alive & ~ok
+        w[R_CRASH_TAU * B + b] = tau if newly else w[R_CRASH_TAU * B + b]
+        w[R_CRASH_MU * B + b] = mu_a if newly else w[R_CRASH_MU * B + b]
+        w[R_ALIVE * B + b] = 1.0 if ok else 0.0
+        w[R_YAW * B + b] = n1 if ok else ya
+        w[R_RATE * B + b] = n2 if ok else ra
+        w[R_WPOS * B + b] = pa + h6 * (va + 2.0 * vb + 2.0 * vc + vd) if ok else pa
+        w[R_WVEL * B + b] = va + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4) if ok else va
+        w[R_MU_A * B + b] = mu_c
+        w[R_PHI_A * B + b] = phi_c
+
+
+@numba.njit(cache=True)
+def _paper_gain(w: np.ndarray, m: int) -> None:
+    # Rudder gain at the substep's mid and end points for paper-sinusoid lanes, by rotating
+    # (sin, cos) two half-substeps (see _phi0_start); other lanes are overwritten afterwards.
+    B = BLOCK
+    for b in range(m):
+        s, c = w[R_SIN * B + b], w[R_COS * B + b]
+        rs, rc = w[R_ROT_SIN * B + b], w[R_ROT_COS * B + b]
+        s_mid = s * rc + c * rs
+        c_mid = c * rc - s * rs
+        s_end = s_mid * rc + c_mid * rs
+        c_end = c_mid * rc - s_mid * rs
+        g, lvl, off = w[R_GAIN * B + b], w[R_LEVEL * B + b], w[R_OFFSET * B + b]
+        w[R_PHI_B * B + b] = g * (lvl * (s_mid + off))
+        w[R_PHI_C * B + b] = g * (lvl * (s_end + off))
+        w[R_SIN * B + b], w[R_COS * B + b] = s_end, c_end
 
 
 @numba.njit(cache=True)
@@ -157,113 +262,97 @@ def advance(
     rudder follows its exact piecewise solution :func:`rudder_at` with the command held. A crash
     (``|yaw_rate| > crash_rate`` or a non-finite value) is detected after each substep: the ship
     is then left at its last finite substep and ``crash_time[i]`` is that substep's start time
-    (NaN for ships that did not crash). Every ship runs the same operations in the same order
-    whatever the batch size, so a ship's trajectory does not depend on its neighbours.
+    (NaN for ships that did not crash). Every ship runs the same operations whatever the batch
+    size, so a ship's trajectory does not depend on its neighbours.
     """
     n = state.shape[0]
     h = dt / substeps
     half = 0.5 * h
-    h6 = h / 6.0
-    size = min(BLOCK, n)
-    # Per-ship scratch, one row per quantity: the state being integrated and the ship's constants
-    # copied out of the strided parameter arrays so the inner loop reads contiguous memory.
-    work = np.empty((25, size))
-    x1, x2, w1, w2 = work[0], work[1], work[2], work[3]
-    mu0, target, mu_a, phi_a = work[4], work[5], work[6], work[7]
-    sin_, cos_, rot_s, rot_c = work[8], work[9], work[10], work[11]
-    lvl, off, g0, p1, p2 = work[12], work[13], work[14], work[15], work[16]
-    ww, wd, d, u, limit = work[17], work[18], work[19], work[20], work[21]
-    rmax, stc, rlim = work[22], work[23], work[24]
-    kinds = np.empty(size, dtype=np.int64)
-    alive = np.empty(size, dtype=np.bool_)
-    for start in range(0, n, BLOCK):
-        m = min(BLOCK, n - start)
+    B = BLOCK
+    w = np.zeros(N_ROWS * B)
+    for start in range(0, n, B):
+        m = min(B, n - start)
+        moving_rudder = False
+        other_schedule = False
         for b in range(m):
             i = start + b
             s = state[i]
-            x1[b], x2[b], w1[b], w2[b] = s[YAW], s[YAW_RATE], s[WAVE_POS], s[WAVE_VEL]
-            mu0[b] = s[RUDDER]
-            target[b] = rudder_target(
-                action[i], s[RUDDER], rudder_max[i], rate_mode, rate_scale[i], rate_limit[i]
+            w[R_YAW * B + b], w[R_RATE * B + b] = s[YAW], s[YAW_RATE]
+            w[R_WPOS * B + b], w[R_WVEL * B + b] = s[WAVE_POS], s[WAVE_VEL]
+            mu0 = s[RUDDER]
+            target = rudder_target(
+                action[i], mu0, rudder_max[i], rate_mode, rate_scale[i], rate_limit[i]
             )
-            mu_a[b] = rudder_at(
-                0.0, mu0[b], target[b], rudder_max[i], servo_tau[i], rate_limit[i], rate_mode
+            w[R_MU0 * B + b], w[R_TARGET * B + b] = mu0, target
+            mu_a = rudder_at(
+                0.0, mu0, target, rudder_max[i], servo_tau[i], rate_limit[i], rate_mode
             )
-            sin_[b], cos_[b], rot_s[b], rot_c[b] = _phi0_start(
-                phi0_kind[i], phi0_par[i], t0[i], half
-            )
-            g0[b] = plant_gain[i, 0]
-            lvl[b], off[b] = phi0_par[i, 0], phi0_par[i, 3]
-            if phi0_kind[i] == PAPER:
-                phi_a[b] = g0[b] * (lvl[b] * (sin_[b] + off[b]))
+            w[R_MU_A * B + b] = mu_a
+            if rudder_is_held(servo_tau[i], rate_limit[i], rate_mode):
+                w[R_MU_B * B + b] = w[R_MU_C * B + b] = target
             else:
-                phi_a[b] = g0[b] * phi0_at(phi0_kind[i], phi0_par[i], t0[i])[0]
-            p1[b] = plant_gain[i, 1] * phi1[i]
-            p2[b] = plant_gain[i, 2] * phi2[i]
-            ww[b] = wave_omega[i] * wave_omega[i]
-            wd[b] = 2.0 * wave_damping[i] * wave_omega[i]
-            d[b], u[b], limit[b] = wind[i], wave_input[i], crash_rate[i]
-            rmax[b], stc[b], rlim[b] = rudder_max[i], servo_tau[i], rate_limit[i]
-            kinds[b] = phi0_kind[i]
-            alive[b] = True
+                moving_rudder = True
+            kind = phi0_kind[i]
+            sn, cs, rs, rc = _phi0_start(kind, phi0_par[i], t0[i], half)
+            w[R_SIN * B + b], w[R_COS * B + b] = sn, cs
+            w[R_ROT_SIN * B + b], w[R_ROT_COS * B + b] = rs, rc
+            g0, lvl, off = plant_gain[i, 0], phi0_par[i, 0], phi0_par[i, 3]
+            w[R_GAIN * B + b], w[R_LEVEL * B + b], w[R_OFFSET * B + b] = g0, lvl, off
+            if kind == PAPER:
+                w[R_PHI_A * B + b] = g0 * (lvl * (sn + off))
+            else:
+                w[R_PHI_A * B + b] = g0 * phi0_at(kind, phi0_par[i], t0[i])[0]
+                other_schedule = True
+            w[R_P1 * B + b] = plant_gain[i, 1] * phi1[i]
+            w[R_P2 * B + b] = plant_gain[i, 2] * phi2[i]
+            om = wave_omega[i]
+            w[R_OM2 * B + b] = om * om
+            w[R_DAMP * B + b] = 2.0 * wave_damping[i] * om
+            w[R_WIND * B + b], w[R_INPUT * B + b] = wind[i], wave_input[i]
+            w[R_LIMIT * B + b] = crash_rate[i]
+            w[R_ALIVE * B + b] = 1.0
         for k in range(substeps):
             tau = k * h
             tau_mid = tau + half
             tau_end = (k + 1) * h
-            for b in range(m):
-                if not alive[b]:
-                    continue
-                kind = kinds[b]
-                if kind == PAPER:
-                    rs, rc = rot_s[b], rot_c[b]
-                    s_mid = sin_[b] * rc + cos_[b] * rs
-                    c_mid = cos_[b] * rc - sin_[b] * rs
-                    s_end = s_mid * rc + c_mid * rs
-                    c_end = c_mid * rc - s_mid * rs
-                    phi_b = g0[b] * (lvl[b] * (s_mid + off[b]))
-                    phi_c = g0[b] * (lvl[b] * (s_end + off[b]))
-                else:
+            _paper_gain(w, m)
+            if other_schedule:
+                for b in range(m):
                     i = start + b
-                    phi_b = g0[b] * phi0_at(kind, phi0_par[i], t0[i] + tau_mid)[0]
-                    phi_c = g0[b] * phi0_at(kind, phi0_par[i], t0[i] + tau_end)[0]
-                    s_end = c_end = 0.0
-                mu_b = rudder_at(tau_mid, mu0[b], target[b], rmax[b], stc[b], rlim[b], rate_mode)
-                mu_c = rudder_at(tau_end, mu0[b], target[b], rmax[b], stc[b], rlim[b], rate_mode)
-                q1, q2, om2, dmp, wnd, inp = p1[b], p2[b], ww[b], wd[b], d[b], u[b]
-                ya, ra, pa, va = x1[b], x2[b], w1[b], w2[b]
-                # Stage derivatives: yaw' = yaw_rate, eq. (3) for yaw_rate', the wave filter.
-                a2 = yaw_acceleration(ra, mu_a[b], phi_a[b], q1, q2, wnd + va)
-                a4 = inp - om2 * pa - dmp * va
-                rb, pb, vb = ra + half * a2, pa + half * va, va + half * a4
-                b2 = yaw_acceleration(rb, mu_b, phi_b, q1, q2, wnd + vb)
-                b4 = inp - om2 * pb - dmp * vb
-                rc_, pc, vc = ra + half * b2, pa + half * vb, va + half * b4
-                c2 = yaw_acceleration(rc_, mu_b, phi_b, q1, q2, wnd + vc)
-                c4 = inp - om2 * pc - dmp * vc
-                rd, pd, vd = ra + h * c2, pa + h * vc, va + h * c4
-                d2 = yaw_acceleration(rd, mu_c, phi_c, q1, q2, wnd + vd)
-                d4 = inp - om2 * pd - dmp * vd
-                n1 = ya + h6 * (ra + 2.0 * rb + 2.0 * rc_ + rd)
-                n2 = ra + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-                if not (math.isfinite(n1) and math.isfinite(n2)) or abs(n2) > limit[b]:
+                    kind = phi0_kind[i]
+                    if kind != PAPER:
+                        g0 = w[R_GAIN * B + b]
+                        w[R_PHI_B * B + b] = g0 * phi0_at(kind, phi0_par[i], t0[i] + tau_mid)[0]
+                        w[R_PHI_C * B + b] = g0 * phi0_at(kind, phi0_par[i], t0[i] + tau_end)[0]
+            if moving_rudder:
+                for b in range(m):
                     i = start + b
-                    s = state[i]
-                    s[YAW], s[YAW_RATE], s[WAVE_POS], s[WAVE_VEL] = ya, ra, pa, va
-                    s[RUDDER] = mu_a[b]
-                    crash_time[i] = t0[i] + tau
-                    alive[b] = False
-                    continue
-                x1[b], x2[b] = n1, n2
-                w1[b] = pa + h6 * (va + 2.0 * vb + 2.0 * vc + vd)
-                w2[b] = va + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
-                phi_a[b], mu_a[b] = phi_c, mu_c
-                sin_[b], cos_[b] = s_end, c_end
+                    if not rudder_is_held(servo_tau[i], rate_limit[i], rate_mode):
+                        mu0, target = w[R_MU0 * B + b], w[R_TARGET * B + b]
+                        rmax, stc, rl = rudder_max[i], servo_tau[i], rate_limit[i]
+                        w[R_MU_B * B + b] = rudder_at(
+                            tau_mid, mu0, target, rmax, stc, rl, rate_mode
+                        )
+                        w[R_MU_C * B + b] = rudder_at(
+                            tau_end, mu0, target, rmax, stc, rl, rate_mode
+                        )
+            _rk4_substep(w, m, h, tau)
         for b in range(m):
-            if alive[b]:
-                i = start + b
-                s = state[i]
-                s[YAW], s[YAW_RATE], s[WAVE_POS], s[WAVE_VEL] = x1[b], x2[b], w1[b], w2[b]
+            i = start + b
+            s = state[i]
+            s[YAW], s[YAW_RATE] = w[R_YAW * B + b], w[R_RATE * B + b]
+            s[WAVE_POS], s[WAVE_VEL] = w[R_WPOS * B + b], w[R_WVEL * B + b]
+            if w[R_ALIVE * B + b] > 0.0:
                 s[RUDDER] = rudder_at(
-                    dt, mu0[b], target[b], rudder_max[i], servo_tau[i], rate_limit[i], rate_mode
+                    dt,
+                    w[R_MU0 * B + b],
+                    w[R_TARGET * B + b],
+                    rudder_max[i],
+                    servo_tau[i],
+                    rate_limit[i],
+                    rate_mode,
                 )
                 crash_time[i] = math.nan
+            else:
+                s[RUDDER] = w[R_CRASH_MU * B + b]
+                crash_time[i] = t0[i] + w[R_CRASH_TAU * B + b]
