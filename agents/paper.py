@@ -536,7 +536,7 @@ def dt_table(runs: dict[tuple[str, float], Run], refs: dict[str, Reference]) -> 
     for name, ref in refs.items():
         ct = _fmt(ref.crash_time, 5) if ref.crash_time == ref.crash_time else "no crash"
         if ref.failure:
-            ct += f" (stops at {ref.t[-1]:.3f} s: solver)"
+            ct = f"solver stops at {ref.t[-1]:.3f} s, no crash before"
         e = ref_error(ref)
         m = ref.t >= TRANSIENT
         kind = "Filippov" if name in FILIPPOV else "Radau"
@@ -632,7 +632,12 @@ def verdicts(
         "confirmed (reaching phase)" if ordered else "not as claimed",
         f"first landing on f = 0 from f(0) = -2 pi, dt = {dt:g} s: linear {_fmt(tl)} s, "
         f"power-sigmoid {_fmt(tp)} s, sinh {_fmt(ts)} s{ct_reach}. After the transient "
-        f"(max abs(e), t >= 5 s): {after}",
+        f"(max abs(e), t >= 5 s), dt = {dt:g} s: {after}"
+        + "".join(
+            f"; {n}, {_ct_text(x)}"
+            for n, x in (("power-sigmoid", cts[1]), ("sinh", cts[2]))
+            if x is not None
+        ),
     )
     if "azg-literal" in r:
         li = r["azg-literal"]
@@ -867,7 +872,11 @@ def reproduce(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``python -m agents.paper --out results/paper [--dts 0.01 0.001 0.0001]``."""
-    p = argparse.ArgumentParser(prog="python -m agents.paper", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m agents.paper",
+        description="Reproduce Fu et al. (2019), Sec. IV: Figs. 2-5, continuous-time "
+        "references, the dt table and the verdict table of the paper's claims.",
+    )
     p.add_argument("--out", default="results/paper", help="output folder (default results/paper)")
     p.add_argument(
         "--dts",
