@@ -1,0 +1,323 @@
+"""Faults: killed training resumes, interrupted evaluation keeps its episodes, writes are atomic.
+
+* ``train.py`` killed with SIGKILL mid-run (no chance to clean up) resumes with ``--resume`` from
+  its last checkpoint and ends at exactly the requested total timesteps (PPO and SAC, tiny budgets).
+* ``evaluate.py`` interrupted with SIGINT (in-process and with worker processes, the signal sent to
+  the whole process group as a terminal's Ctrl-C does) exits 130 and leaves valid results files
+  holding every episode finished so far.
+* ``ship_course_env._atomic``: a writer killed with SIGKILL at random moments never leaves a
+  partial file; a failure before the rename leaves the old file and no temporary file; and the
+  project's result and model writers (evaluation results, saved policies, training checkpoints)
+  keep the previous file intact when a write fails, i.e. they go through a rename.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from ship_course_env import _atomic
+
+ROOT = Path(__file__).resolve().parent.parent
+PYTHON = sys.executable
+ENV = {"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin", "PYTHONHASHSEED": "0", "PYTHONUNBUFFERED": "1"}
+# Generous limits for a loaded 2-core machine; they bound waiting, they are not assertions.
+STARTUP_LIMIT = 240.0
+
+
+def _spawn(args: list[str], log: Path) -> subprocess.Popen:
+    # A new session: the child is its own process group, so killpg reaches it and its workers
+    # and nothing else.
+    return subprocess.Popen(
+        [PYTHON, *args],
+        cwd=ROOT,
+        env=ENV,
+        stdout=log.open("w"),
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+
+
+def _wait_for(predicate, proc: subprocess.Popen, limit: float, what: str) -> None:
+    deadline = time.monotonic() + limit
+    while not predicate():
+        if proc.poll() is not None:
+            pytest.fail(f"process ended (rc={proc.returncode}) before {what}")
+        if time.monotonic() > deadline:
+            os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail(f"gave up waiting for {what}")
+        time.sleep(0.02)
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+# ---- train.py: SIGKILL, then --resume ------------------------------------------------------------
+TRAIN_CASES = {
+    # Rollouts of n_steps * n_envs = 128 steps: PPO ends exactly on a multiple of it.
+    "ppo": (
+        3072,
+        ["--n-envs", "2", "--hp", "n_steps=64", "--hp", "batch_size=64", "--hp", "n_epochs=2"],
+    ),
+    "sac": (
+        1024,
+        [
+            "--n-envs", "1", "--hp", "learning_starts=64", "--hp", "batch_size=32",
+            "--hp", "buffer_size=5000", "--hp", "policy_kwargs=dict(net_arch=[16, 16])",
+        ],
+    ),
+}  # fmt: skip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", sorted(TRAIN_CASES))
+def test_train_killed_with_sigkill_resumes_to_the_total(algo, tmp_path):
+    total, extra = TRAIN_CASES[algo]
+    out = tmp_path / "run"
+    args = [
+        "train.py", "--algo", algo, "--scenario", "frigate-turns", "--env", "horizon=5",
+        "--timesteps", str(total), "--checkpoint-every", "128", "--eval-every", str(10 * total),
+        "--eval-episodes", "1", "--threads", "1", "--no-progress", "--seed", "3",
+        "--out", str(out), *extra,
+    ]  # fmt: skip
+    state_path = out / "checkpoints" / "state.json"
+
+    def mid_run() -> bool:
+        state = _read_json(state_path)
+        return state is not None and 256 <= state["num_timesteps"] < total
+
+    proc = _spawn(args, tmp_path / "first.log")
+    _wait_for(mid_run, proc, STARTUP_LIMIT, "a mid-run checkpoint")
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+
+    # What the kill left: a complete checkpoint (the state JSON is written last, atomically).
+    state = _read_json(state_path)
+    assert state is not None and 256 <= state["num_timesteps"] < total
+    assert zipfile.is_zipfile(out / "checkpoints" / "last_model.zip")
+    assert not (out / "metadata.json").exists()  # the killed run never finished
+    killed_at = state["num_timesteps"]
+
+    resumed = subprocess.run(
+        [PYTHON, *args, "--resume"], cwd=ROOT, env=ENV, capture_output=True, text=True,
+        timeout=600,
+    )  # fmt: skip
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    line = next(x for x in resumed.stdout.splitlines() if x.startswith("resuming at step"))
+    start = int(line.split()[3])
+    assert killed_at <= start < total, line  # from the last checkpoint, not from zero
+
+    final_state = json.loads(state_path.read_text())
+    assert final_state["num_timesteps"] == total
+    metadata = json.loads((out / "metadata.json").read_text())
+    assert metadata["steps"] == total
+    assert metadata["total_timesteps"] == total
+    assert zipfile.is_zipfile(out / "final.zip")
+
+
+# ---- evaluate.py: SIGINT ------------------------------------------------------------------------
+EPISODE_KEYS = ("agent", "scenario", "seed", "return", "rmse", "crashed", "t_end")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("workers", ["0", "2"])
+def test_evaluate_sigint_keeps_finished_episodes(workers, tmp_path):
+    out = tmp_path / "results"
+    n_seeds = 400  # far more than can finish before the interrupt
+    args = [
+        "evaluate.py", "--agents", "zg", "pid", "--scenarios", "frigate-turns-random",
+        "--seeds", str(n_seeds), "--horizon", "100", "--workers", workers,
+        "--no-robustness", "--no-figures", "--no-progress", "--out", str(out),
+    ]  # fmt: skip
+    results = out / "results.json"
+
+    def some_saved() -> bool:
+        doc = _read_json(results)
+        return doc is not None and len(doc["episodes"]) >= 1
+
+    proc = _spawn(args, tmp_path / "eval.log")
+    _wait_for(some_saved, proc, STARTUP_LIMIT, "a periodic save with finished episodes")
+    saved_before = len(_read_json(results)["episodes"])
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole foreground process group
+    try:
+        rc = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    log = (tmp_path / "eval.log").read_text()
+    assert rc == 130, log
+    assert "Traceback" not in log, log
+
+    doc = json.loads(results.read_text())
+    episodes = doc["episodes"]
+    assert saved_before <= len(episodes) < 2 * n_seeds
+    assert doc["meta"]["interrupted"] is True and doc["meta"]["complete"] is False
+    assert doc["meta"]["episodes_done"] == len(episodes)
+    for ep in episodes:
+        for key in EPISODE_KEYS:
+            assert key in ep, (key, ep)
+        assert ep["agent"] in ("zg", "pid") and ep["scenario"] == "frigate-turns-random"
+    # The CSV holds the same episodes, and no temporary file is left behind.
+    with (out / "results.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(episodes)
+    assert sorted((r["agent"], int(r["seed"])) for r in rows) == sorted(
+        (e["agent"], e["seed"]) for e in episodes
+    )
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp") or ".tmp" in p.suffixes]
+
+
+# ---- atomic writes ------------------------------------------------------------------------------
+WRITER = textwrap.dedent(
+    """
+    import hashlib, importlib.util, json, sys
+    # The helper alone, by path: importing the package would spend seconds compiling numba.
+    spec = importlib.util.spec_from_file_location("_atomic", sys.argv[2])
+    atomic = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(atomic)
+    path = sys.argv[1]
+    k = 0
+    while True:
+        payload = ("%d-" % k) * 200_000  # ~1 MB: writes take long enough to be killed mid-way
+        atomic.atomic_write_json(path, {"k": k, "payload": payload,
+                                        "sha": hashlib.sha256(payload.encode()).hexdigest()})
+        if k == 0:
+            print("ready", flush=True)
+        k += 1
+    """
+)
+
+
+def test_writer_killed_at_random_moments_never_leaves_a_partial_file(tmp_path):
+    """A plain ``open``/``write`` writer fails this test every time (checked by hand)."""
+    path = tmp_path / "results.json"
+    versions = set()
+    for delay in (0.0, 0.013, 0.031, 0.057, 0.089, 0.14):
+        proc = subprocess.Popen(
+            [PYTHON, "-c", WRITER, str(path), _atomic.__file__],
+            cwd=ROOT, env=ENV, stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(delay)
+        proc.kill()  # SIGKILL: no cleanup handler runs
+        proc.wait()
+        doc = json.loads(path.read_text())
+        assert hashlib.sha256(doc["payload"].encode()).hexdigest() == doc["sha"]
+        versions.add(doc["k"])
+    assert len(versions) > 1, "every kill hit the same version: the writer did not run"
+
+
+def test_failed_write_keeps_old_file_and_removes_temporary(tmp_path):
+    path = tmp_path / "summary.csv"
+    _atomic.atomic_write_text(path, "old\n")
+    with pytest.raises(RuntimeError), _atomic.atomic_open(path) as f:
+        f.write("new, half")
+        raise RuntimeError("disk full")
+    with pytest.raises(KeyboardInterrupt), _atomic.atomic_open(path, "wb") as f:
+        f.write(b"new")
+        raise KeyboardInterrupt
+    with pytest.raises(ValueError, match="Out of range float values are not JSON compliant"):
+        _atomic.atomic_write_json(path, {"rmse": float("nan")})
+
+    def bad_writer(name: str) -> None:
+        Path(name).write_text("partial")
+        raise OSError("killed")
+
+    with pytest.raises(OSError):
+        _atomic.atomic_write_with(path, bad_writer)
+    assert path.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.csv"]
+
+
+def test_atomic_file_has_normal_permissions_and_content(tmp_path):
+    path = tmp_path / "models" / "x.zip"
+    path.parent.mkdir()
+    _atomic.atomic_write_with(path, lambda name: Path(name).write_bytes(b"PK"), suffix=".zip")
+    assert path.read_bytes() == b"PK"
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_check_writable_dir(tmp_path):
+    assert _atomic.check_writable_dir(tmp_path / "a" / "b").is_dir()
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(ValueError, match="exists and is not a folder"):
+        _atomic.check_writable_dir(blocker)
+    with pytest.raises(ValueError, match="cannot be created"):
+        _atomic.check_writable_dir(blocker / "sub")
+    with pytest.raises(ValueError, match="does not exist"):
+        _atomic.check_writable_dir(tmp_path / "missing", create=False)
+
+
+def _fail_renames(monkeypatch: pytest.MonkeyPatch) -> None:
+    """From now on every rename fails, as a crash between writing and publishing would."""
+
+    def boom(src, dst, *args, **kwargs):
+        raise OSError("simulated crash before the rename")
+
+    monkeypatch.setattr(os, "replace", boom)
+    monkeypatch.setattr(os, "rename", boom)
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def test_evaluation_results_are_written_atomically(tmp_path, monkeypatch):
+    from agents.evaluation.output import write_results
+
+    meta = {"run": "test"}
+    episode = {k: 0 for k in EPISODE_KEYS} | {"agent": "zg", "scenario": "paper"}
+    write_results(tmp_path, meta, [episode], [], [], [])
+    before = _snapshot(tmp_path)
+    assert {"results.json", "results.csv", "summary.csv"} <= set(before)
+
+    _fail_renames(monkeypatch)
+    with pytest.raises(OSError, match="simulated crash"):
+        write_results(tmp_path, {"run": "second"}, [episode, episode], [], [], [])
+    assert _snapshot(tmp_path) == before
+
+
+def test_policy_and_checkpoint_files_are_written_atomically(tmp_path, monkeypatch):
+    sb3 = pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+
+    from agents import training
+
+    env = gym.make("ShipCourse-v0", scenario="frigate-turns", horizon=1.0)
+    model = sb3.PPO("MlpPolicy", env, n_steps=16, batch_size=16, device="cpu",
+                    policy_kwargs={"net_arch": [4]})  # fmt: skip
+    stem = tmp_path / "ppo-frigate-turns"
+    training.save_policy(model, None, stem, {"algo": "ppo", "action_map": {}})
+    checkpoint = training.ResumableCheckpoint(tmp_path / "ckpt", 1, {"algo": "ppo"}, time.time())
+    checkpoint.init_callback(model)
+    checkpoint.save()
+    before = _snapshot(tmp_path), _snapshot(tmp_path / "ckpt")
+    assert {"ppo-frigate-turns.zip", "ppo-frigate-turns.json"} <= set(before[0])
+    assert {"last_model.zip", "state.json"} <= set(before[1])
+
+    _fail_renames(monkeypatch)
+    model.learn(16)  # the model changes, so a non-atomic save would change the files
+    with pytest.raises(OSError, match="simulated crash"):
+        training.save_policy(model, None, stem, {"algo": "ppo", "action_map": {}, "v": 2})
+    with pytest.raises(OSError, match="simulated crash"):
+        checkpoint.save()
+    assert (_snapshot(tmp_path), _snapshot(tmp_path / "ckpt")) == before
