@@ -48,6 +48,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+import agents as agent_registry
 from ship_course_env.metrics import LIMIT_TOLERANCE, TRANSIENT_FRACTION
 from ship_course_env.scenarios import make_scenario
 
@@ -232,6 +233,7 @@ def run_evaluation(
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "command": list(command) if command is not None else None,
         "agents": agent_names,
+        "agent_descriptions": {a: agent_registry.describe_agents().get(a, "") for a in agent_names},
         "scenarios": scenario_names,
         "seeds": {s: seeds_for(make_scenario(s, **kwargs), seeds) for s in scenario_names},
         "seed_base": EVAL_SEED_BASE,
@@ -328,7 +330,8 @@ def run_evaluation(
     meta["wall_time"] = time.perf_counter() - start
     skipped_list = list(skipped.values())
     if out is not None:
-        md = report.markdown(summary, skipped_list, failed)
+        model_based = {ep["agent"] for ep in episodes if ep.get("uses_model")}
+        md = report.markdown(summary, skipped_list, failed, meta["agent_descriptions"], model_based)
         (out / "results.md").write_text(md, encoding="utf-8")
         paths["md"] = out / "results.md"
         if make_figures and not interrupted:

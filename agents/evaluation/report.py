@@ -154,8 +154,11 @@ def markdown(
     summary: Sequence[Mapping[str, Any]],
     skipped: Sequence[Mapping[str, Any]] = (),
     failed: Sequence[Mapping[str, Any]] = (),
+    descriptions: Mapping[str, str] | None = None,
+    model_based: Sequence[str] | set[str] = (),
 ) -> str:
-    """The same tables as Markdown (for the README and ``results.md``)."""
+    """The same tables as Markdown (for the README and ``results.md``), then the agents (which
+    read the model from ``info``), the skipped agents and the failed episodes."""
     lines: list[str] = []
     rows = main_rows(summary)
     if rows:
@@ -176,6 +179,16 @@ def markdown(
             lines.append(
                 "| " + " | ".join([scenario, agent, *(cells.get(e, "-") for e in errors)]) + " |"
             )
+        lines.append("")
+    if descriptions:
+        lines += [
+            "Agents (model: reads the nominal model quantities from `info`; the others see "
+            "only the observation):",
+            "",
+        ]
+        for name, text in descriptions.items():
+            tag = " (model)" if name in model_based else ""
+            lines.append(f"- `{name}`{tag}: {text}")
         lines.append("")
     for item in skipped:
         lines.append(f"- skipped {item['agent']} on {item['scenario']}: {item['reason']}")

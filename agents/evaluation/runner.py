@@ -310,7 +310,11 @@ def run_episode(env: gym.Env, agent: Any, seed: int, record: bool = False) -> di
         crash_time=crash_time if crash_time is not None and math.isfinite(crash_time) else None,
         wall_time=wall,
     )
-    out: dict[str, Any] = {**metrics, "agent_stats": _finite_stats(getattr(agent, "stats", {}))}
+    out: dict[str, Any] = {
+        **metrics,
+        "uses_model": bool(getattr(agent, "uses_model", False)),
+        "agent_stats": _finite_stats(getattr(agent, "stats", {})),
+    }
     if record:
         stride = max(1, math.ceil(k / TRAJECTORY_POINTS))
         idx = np.unique(np.r_[np.arange(0, k, stride), k - 1])
