@@ -548,3 +548,133 @@ def test_agent_actions_finite_and_in_range_on_every_scenario(agent_name, data, s
     for key, value in agent.stats.items():
         if isinstance(value, float):
             assert not math.isnan(value), (key, value)
+
+
+# ---- properties: native vector env ------------------------------------------------------------
+def make_vec(scenario: str, num_envs: int, **overrides: Any) -> gym.vector.VectorEnv:
+    return gym.make_vec("ShipCourse-v0", num_envs=num_envs, scenario=scenario, **overrides)
+
+
+@st.composite
+def vector_actions(draw, num_envs: int, max_len: int = 80) -> np.ndarray:
+    """``(steps, num_envs, 1)`` float32 actions; each env's column of its own kind."""
+    columns = [draw(action_values(max_len=max_len), label=f"env {i}") for i in range(num_envs)]
+    length = max(len(c) for c in columns)
+    padded = [c + c[-1:] * (length - len(c)) for c in columns]  # hold the last value
+    return np.clip(np.array(padded, dtype=np.float64).T, -F32_MAX, F32_MAX)[..., None].astype(
+        np.float32
+    )
+
+
+def run_vector(venv, seed: int | None, actions: np.ndarray) -> list[tuple[Any, ...]]:
+    """Reset, step through ``actions``; check the contract per env; return the trace."""
+    obs, info = venv.reset(seed=seed)
+    n = venv.num_envs
+    trace: list[tuple[Any, ...]] = []
+
+    def check(obs, info, rewards=None, terminated=None, truncated=None, resetting=None):
+        assert obs.dtype == np.float32 and np.all(np.isfinite(obs))
+        assert venv.observation_space.contains(obs), obs
+        for key, value in info.items():
+            if key.startswith("_") or key == "crashed":
+                continue
+            assert np.all(np.isfinite(np.asarray(value, dtype=np.float64))), (key, value)
+        if rewards is None:
+            return
+        assert rewards.shape == (n,) and np.all(np.isfinite(rewards))
+        for i in range(n):
+            sc = venv.unwrapped.episode_scenarios[i]
+            low, high = reward_bounds(sc.survival_bonus, sc.rudder_penalty)
+            if resetting[i]:  # NEXT_STEP autoreset: reset obs, reward 0, flags False
+                assert rewards[i] == 0.0 and not terminated[i] and not truncated[i]
+                continue
+            assert low <= rewards[i] <= high, (i, rewards[i], low, high)
+            assert bool(terminated[i]) == bool(info["crashed"][i])
+            if terminated[i]:
+                assert not truncated[i] and rewards[i] == 0.0
+            else:
+                assert abs(info["yaw_rate_true"][i]) <= sc.crash_yaw_rate
+
+    check(obs, info)
+    trace.append((obs.tobytes(), tuple((k, np.asarray(v).tobytes()) for k, v in info.items())))
+    resetting = np.zeros(n, dtype=bool)
+    for a in actions:
+        obs, rewards, terminated, truncated, info = venv.step(a)
+        check(obs, info, rewards, terminated, truncated, resetting)
+        resetting = terminated | truncated
+        trace.append(
+            (
+                obs.tobytes(),
+                rewards.tobytes(),
+                terminated.tobytes(),
+                truncated.tobytes(),
+                tuple((k, np.asarray(v).tobytes()) for k, v in info.items()),
+            )
+        )
+    return trace
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+@settings(max_examples=examples(0.25))
+@given(data=st.data(), seed=seeds, num_envs=st.integers(1, 5))
+def test_vector_contract_and_determinism(scenario, data, seed, num_envs):
+    """The native vector env: the same contract per env (through autoresets), bit-identical
+    traces for the same seed and actions."""
+    tier = data.draw(st.sampled_from(["physical", "documented"]), label="tier")
+    strategy = physical_overrides if tier == "physical" else documented_overrides
+    overrides = data.draw(strategy(scenario), label="overrides")
+    actions = data.draw(vector_actions(num_envs), label="actions")
+    first = run_vector(make_vec(scenario, num_envs, **overrides), seed, actions)
+    second = run_vector(make_vec(scenario, num_envs, **overrides), seed, actions)
+    assert first == second
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+@settings(max_examples=examples(0.1))
+@given(data=st.data(), seed=st.integers(0, 2**31), num_envs=st.integers(1, 4))
+def test_vector_env_i_matches_single_env_with_seed_plus_i(scenario, data, seed, num_envs):
+    """Env ``i`` of the vector env reproduces a single env reset with ``seed + i`` (until its
+    first episode ends), to floating-point tolerance."""
+    overrides = data.draw(physical_overrides(scenario), label="overrides")
+    actions = data.draw(vector_actions(num_envs, max_len=60), label="actions")
+    venv = make_vec(scenario, num_envs, **overrides)
+    v_obs, _ = venv.reset(seed=seed)
+    singles = [make(scenario, **overrides) for _ in range(num_envs)]
+    s_obs = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
+    alive = np.ones(num_envs, dtype=bool)
+    for a in actions:
+        np.testing.assert_allclose(v_obs[alive], np.array(s_obs)[alive], rtol=1e-6, atol=1e-6)
+        v_obs, v_r, v_term, v_trunc, v_info = venv.step(a)
+        for i in np.flatnonzero(alive):
+            s_obs[i], s_r, s_term, s_trunc, s_info = singles[i].step(a[i])
+            assert (bool(v_term[i]), bool(v_trunc[i])) == (s_term, s_trunc), (i, s_info)
+            assert v_r[i] == pytest.approx(s_r, rel=1e-9, abs=1e-12)
+            assert v_info["yaw_true"][i] == pytest.approx(s_info["yaw_true"], rel=1e-9, abs=1e-12)
+            if s_term or s_trunc:
+                alive[i] = False
+        if not alive.any():
+            break
+
+
+@settings(max_examples=examples(0.5))
+@given(
+    num_envs=st.integers(1, 5),
+    bad=st.sampled_from(["nan-row", "inf-row", "wide", "long", "short", "scalar", "text"]),
+)
+def test_vector_invalid_actions_raise_value_error(num_envs, bad):
+    venv = make_vec("frigate-turns", num_envs, horizon=10.0)
+    venv.reset(seed=0)
+    good = np.zeros((num_envs, 1), np.float32)
+    actions = {
+        "nan-row": np.where(np.arange(num_envs)[:, None] == num_envs - 1, np.nan, good),
+        "inf-row": np.where(np.arange(num_envs)[:, None] == 0, -np.inf, good),
+        "wide": np.zeros((num_envs, 2), np.float32),
+        "long": np.zeros((num_envs + 1, 1), np.float32),
+        "short": np.zeros((max(num_envs - 1, 0), 1), np.float32) if num_envs > 1 else "x",
+        "scalar": np.float32(0.0) if num_envs > 1 else np.zeros((1, 1, 1), np.float32),
+        "text": "left",
+    }[bad]
+    with pytest.raises(ValueError, match="action"):
+        venv.step(actions)
+    obs, *_ = venv.step(good)  # still usable
+    assert np.all(np.isfinite(obs))
