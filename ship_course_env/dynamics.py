@@ -12,21 +12,54 @@ command is held over a control interval, the actuator has an exact piecewise sol
 (:func:`rudder_at`: a ramp at the rate limit, then the servo's exponential); the ship and the wave
 filter are integrated with classic RK4 over ``substeps`` fixed internal steps.
 
-Everything is compiled with numba and written per ship; :func:`advance` loops over a batch, so the
-single env (a batch of one), the vector env, the controllers (through :func:`yaw_acceleration`)
-and the scipy reference solver (:mod:`ship_course_env.reference`) all run this code.
+Everything is compiled with numba; :func:`advance` steps a batch (ships side by side, see
+``BLOCK``), so the single env (a batch of one), the vector env, the controllers (through
+:func:`yaw_acceleration`) and the scipy reference solver (:mod:`ship_course_env.reference`) all
+run this code.
 
 State layout of one ship (``STATE_SIZE`` floats): ``[yaw, yaw_rate, rudder, wave_pos, wave_vel]``.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 
 import numba
 import numpy as np
 
-from .schedules import PAPER, phi0_at
+
+def _drop_stale_numba_cache() -> None:
+    """Delete this package's numba cache when any compiled source changed.
+
+    numba's on-disk cache is keyed by the calling function's own file only: a kernel in
+    batch.py that inlined ``advance`` keeps the old dynamics after dynamics.py changes. The
+    compiled modules' sources are hashed here (before anything is compiled or loaded) and the
+    cache in ``__pycache__`` is dropped when the hash differs from the stored one.
+    """
+    here = Path(__file__).parent
+    sources = ("dynamics.py", "batch.py", "schedules.py", "references.py")
+    digest = hashlib.sha256(b"".join((here / f).read_bytes() for f in sources)).hexdigest()
+    cache = here / "__pycache__"
+    stamp = cache / "numba_sources.sha256"
+    try:
+        if stamp.read_text() == digest:
+            return
+    except OSError:
+        pass
+    try:
+        for f in [*cache.glob("*.nbi"), *cache.glob("*.nbc")]:
+            f.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # read-only install: numba then caches elsewhere or not at all
+        pass
+
+
+_drop_stale_numba_cache()
+
+from .schedules import PAPER, phi0_at  # noqa: E402  (after the cache check, on purpose)
 
 YAW, YAW_RATE, RUDDER, WAVE_POS, WAVE_VEL = range(5)
 STATE_SIZE = 5
