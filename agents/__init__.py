@@ -65,7 +65,9 @@ def _register_builtin() -> None:
 
     azg = AdaptiveZGAgent
     register_agent("zd", ZDAgent, "ZD / feedback linearization, eq. (8): mu = b / phi0")
-    register_agent("zg", ZGAgent, "ZG controller, eq. (11): mu' = -nu phi0 f (gamma=5, nu=2)")
+    register_agent(
+        "zg", ZGAgent, "ZG controller, eq. (11): mu' = -nu phi0 f (paper gains gamma=5, nu=2)"
+    )
     register_agent("azg", azg, "adaptive ZG (15)-(16), linear (17), xi = c|b'f|/(phi0^2 f^2)")
     register_agent(
         "azg-ps",

@@ -207,6 +207,28 @@ def literal_step(f0: float, b_dot: float, c: float, dt: float) -> float:
 
 
 # ---- agents -------------------------------------------------------------------------------------
+PAPER_GAINS = {"gamma": 5.0, "nu": 2.0}  # Sec. IV
+SHIP_GAMMA = 0.2
+SHIP_GRADIENT_RATE = 100.0  # 1/s: nu * max(phi0)^2 on ships
+
+
+def default_gains(env: gym.Env) -> dict[str, float]:
+    """Gains used when ``gamma`` / ``nu`` are not given.
+
+    On the paper's scenarios (``paper``, ``paper-random``) the paper's ``gamma = 5``, ``nu = 2``.
+    Its gains do not transfer to ships (``phi0 ~ 0.007`` instead of ``~ 2000``: with
+    ``gamma = 5`` the laws saturate the rudder on ~97 % of the frigate's steps), so elsewhere:
+    ``gamma = 0.2`` rad/s (the error dynamics ``e'' + 2 gamma e' + gamma^2 e = 0`` at half the
+    PID's ``wn = 0.4``, inside the steering gear's rate limit) and ``nu`` with
+    ``nu * max(phi0)^2 = 100`` 1/s (ten gradient time constants per 0.1 s control interval).
+    """
+    scenario = env.unwrapped.scenario
+    if scenario.name.removesuffix("-random") == "paper":
+        return dict(PAPER_GAINS)
+    _, phi0_max = scenario.plant()[0].min_max(scenario.horizon)
+    return {"gamma": SHIP_GAMMA, "nu": SHIP_GRADIENT_RATE / max(abs(phi0_max), 1e-12) ** 2}
+
+
 def _check(name: str, value: Any, low: float, high: float, low_open: bool = True) -> float:
     ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
     v = float(value) if ok else math.nan
@@ -223,9 +245,15 @@ class ZeroingAgent(Agent):
     holds: tuple[str, ...] = ("end", "start")
 
     def __init__(
-        self, env: gym.Env, gamma: float = 5.0, hold: str = "end", phi0_floor: float = 1e-6
+        self,
+        env: gym.Env,
+        gamma: float | None = None,
+        hold: str = "end",
+        phi0_floor: float = 1e-6,
     ) -> None:
         super().__init__(env)
+        if gamma is None:
+            gamma = default_gains(env)["gamma"]
         self.gamma = _check("gamma", gamma, 0.0, 1e4)
         if hold not in self.holds:
             raise ValueError(f"hold={hold!r}: must be one of {self.holds}")
@@ -301,12 +329,14 @@ class ZGAgent(ZeroingAgent):
     def __init__(
         self,
         env: gym.Env,
-        gamma: float = 5.0,
-        nu: float = 2.0,
+        gamma: float | None = None,
+        nu: float | None = None,
         hold: str = "end",
         phi0_floor: float = 1e-6,
     ) -> None:
-        self.nu = _check("nu", nu, 0.0, 1e6)
+        if nu is None:
+            nu = default_gains(env)["nu"]
+        self.nu = _check("nu", nu, 0.0, 1e12)
         super().__init__(env, gamma=gamma, hold=hold, phi0_floor=phi0_floor)
 
     def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
@@ -345,7 +375,7 @@ class AdaptiveZGAgent(ZeroingAgent):
     def __init__(
         self,
         env: gym.Env,
-        gamma: float = 5.0,
+        gamma: float | None = None,
         c: float = 2.0,
         activation: str | Activation = "linear",
         reading: str = "abs",

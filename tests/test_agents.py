@@ -319,3 +319,28 @@ def test_no_scripted_agent_emits_a_non_finite_action(scenario):
                 obs, _, term, trunc, info = env.step(a)
                 if term or trunc:
                     break
+
+
+def test_ship_defaults_track_the_frigate_without_saturating():
+    from agents.zeroing import default_gains
+
+    env = gym.make("ShipCourse-v0", scenario="frigate-turns")
+    gains = default_gains(env)
+    assert gains["gamma"] == 0.2
+    assert gains["nu"] * (0.18 / 27) ** 2 == pytest.approx(100.0)
+    assert default_gains(gym.make("ShipCourse-v0", scenario="paper-random")) == {
+        "gamma": 5.0,
+        "nu": 2.0,
+    }
+    agent = agents.make_agent("zd", env)
+    obs, info = env.reset(seed=0)
+    agent.reset()
+    errors, saturated, done = [], 0, False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(agent.act(obs, info))
+        errors.append(info["error_true"])
+        saturated += abs(info["rudder"]) >= 0.999 * info["rudder_max"]
+        done = terminated or truncated
+    # Measured: RMSE 0.050 deg, no saturated step (gamma = 5 saturates ~97 % of the steps).
+    assert not info["crashed"] and saturated == 0
+    assert np.degrees(np.sqrt(np.mean(np.square(errors)))) < 0.1
