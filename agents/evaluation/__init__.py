@@ -237,6 +237,7 @@ def run_evaluation(
         "scenarios": scenario_names,
         "seeds": {s: seeds_for(make_scenario(s, **kwargs), seeds) for s in scenario_names},
         "seed_base": EVAL_SEED_BASE,
+        "steps_per_episode": {s: make_scenario(s, **kwargs).n_steps for s in scenario_names},
         "env_overrides": kwargs,
         "robustness": {
             "enabled": robustness,
@@ -368,7 +369,7 @@ def _figures(
             )
     if any(s["sweep"] == "main" for s in summary):
         paths["figure_summary"] = figures.summary_figure(
-            out / "summary.png", summary, agent_names, scenario_names
+            out / "summary.png", summary, agent_names, scenario_names, meta["steps_per_episode"]
         )
     rob = figures.robustness_figure(out / "robustness.png", summary, agent_names)
     if rob is not None:

@@ -2,8 +2,8 @@
 
 - ``trajectories_<scenario>.png``: one seed's trajectories of every agent on a scenario, three
   panels (heading and reference, absolute error on a log scale, applied rudder);
-- ``summary.png``: return, RMSE, crash rate and rudder effort per agent and scenario, with 95%
-  error bars (Student t for the metrics, Wilson for the crash rate);
+- ``summary.png``: return per step, RMSE, crash rate and rudder effort per agent and scenario,
+  with 95% error bars (Student t for the metrics, Wilson for the crash rate);
 - ``robustness.png``: crash rate and RMSE against the relative model error, per scenario.
 
 Angles are in degrees on scenarios whose rudder limit is below 90 degrees (the ships) and in
@@ -98,14 +98,20 @@ def summary_figure(
     summary: Sequence[Mapping[str, Any]],
     agents: Sequence[str],
     scenarios: Sequence[str],
+    steps: Mapping[str, int] | None = None,
 ) -> Path:
-    """Grouped bars per scenario (one bar per agent) for four metrics, with 95% error bars."""
+    """Grouped bars per scenario (one bar per agent) for four metrics, with 95% error bars.
+
+    With ``steps`` (control steps per episode of each scenario) the return is shown per step,
+    the fraction of the best possible (every reward is at most 1), so scenarios of different
+    lengths share one axis.
+    """
     main = [s for s in summary if s["sweep"] == "main"]
     scenarios = [sc for sc in scenarios if any(s["scenario"] == sc for s in main)]
     agents = [a for a in agents if any(s["agent"] == a for s in main)]
     colors = _colors(agents)
     panels = (
-        ("return", "return"),
+        ("return", "return per step" if steps else "return"),
         ("rmse", "RMSE [rad] (log)"),
         ("crash_rate", "crash rate"),
         ("rudder_effort", "rudder effort (mean square of fraction)"),
@@ -128,20 +134,21 @@ def summary_figure(
                 else:
                     m = s[key]["mean"]
                     ci = s[key]["ci95"] or 0.0
-                    # These metrics are >= 0: the bar below zero would only be the symmetric
+                    if key == "return" and steps and m is not None:
+                        m, ci = m / steps[sc], ci / steps[sc]
+                    # All four metrics are >= 0: a bar below zero would only be the symmetric
                     # t-interval's artefact (and breaks the log axis).
-                    low = ci if key == "return" or m is None else min(ci, 0.999 * m)
+                    low = ci if m is None else min(ci, 0.999 * m)
                     vals.append(np.nan if m is None else m), lo.append(low), hi.append(ci)
-            vals_a = np.array(vals, dtype=float)
             ax.bar(
                 x + (j - (len(agents) - 1) / 2) * width,
-                vals_a,
+                np.array(vals, dtype=float),
                 width,
                 color=colors[agent],
                 label=agent,
                 yerr=np.array([lo, hi]),
                 capsize=2,
-                error_kw={"lw": 0.8},
+                error_kw={"lw": 0.7, "ecolor": "0.35"},
             )
         ax.set_ylabel(label, fontsize=9)
         if key == "rmse":
@@ -149,9 +156,10 @@ def summary_figure(
         ax.set_xticks(x)
         ax.set_xticklabels(scenarios, fontsize=8, rotation=15)
         ax.grid(True, axis="y", alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=min(len(agents), 5), loc="best")
-    axes[0].set_title("Mean over held-out seeds, 95% confidence intervals")
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=min(len(agents), 10), fontsize=8)
+    fig.suptitle("Mean over held-out seeds, 95% confidence intervals (crash rate: Wilson)", y=0.965)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     return _save(fig, path)
 
 
