@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -67,6 +68,13 @@ class Interrupts(Agent):
         return np.zeros(1, dtype=np.float32)
 
 
+class DiesHard(Agent):
+    """Kills its worker process (as the OOM killer would) on its first step."""
+
+    def act(self, observation, info):
+        os._exit(3)
+
+
 @pytest.fixture
 def registered(monkeypatch):
     """Register the test agents for one test (the real registry is left as it was)."""
@@ -76,6 +84,7 @@ def registered(monkeypatch):
         ("t-nopolicy", NoPolicy),
         ("t-nan", EmitsNaN),
         ("t-interrupt", Interrupts),
+        ("t-dies", DiesHard),
     ]:
         monkeypatch.setitem(agents._REGISTRY, name, (cls, "test agent"))
     Interrupts.episodes = 0
@@ -166,6 +175,15 @@ def test_unbuildable_agent_is_skipped_and_failure_reported(registered, tmp_path)
     assert doc["skipped"][0]["agent"] == "t-nopolicy" and doc["failed"][0]["agent"] == "t-nan"
 
 
+def test_dead_worker_fails_its_episodes_instead_of_hanging(registered, tmp_path):
+    res = run_evaluation(
+        ["t-dies"], [SCENARIO], 2, env_kwargs=SHORT, workers=2, out_dir=tmp_path, progress=False
+    )
+    assert not res.episodes and len(res.failed) == 2
+    assert all("worker process died" in f["reason"] for f in res.failed)
+    assert json.loads((tmp_path / "results.json").read_text())["failed"]
+
+
 def test_robustness_sweep(registered, tmp_path):
     res = run_evaluation(
         ["t-zero"],
@@ -253,6 +271,12 @@ def test_cli_bad_values_and_unwritable_out(registered, capsys, tmp_path):
     with pytest.raises(SystemExit) as exc:
         main(["--seeds", "0"])
     assert exc.value.code == 2
+
+
+def test_cli_failed_episodes_exit_1(registered, tmp_path, capsys):
+    argv = ["--agents", "t-nan", "--scenarios", "paper", "--horizon", "1.5", "--workers", "0"]
+    assert main([*argv, "--no-progress", "--no-figures", "--out", str(tmp_path)]) == 1
+    assert "failed" in capsys.readouterr().out
 
 
 def test_cli_small_run(registered, tmp_path, capsys):

@@ -32,6 +32,8 @@ import signal
 import subprocess
 import time
 from collections.abc import Iterator, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -147,6 +149,11 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 
 
 def _results(tasks: Sequence[EpisodeTask], workers: int) -> Iterator[dict[str, Any]]:
+    """Results as they finish (in this process for ``workers <= 1``, else in a process pool).
+
+    A worker process that dies (killed, out of memory) breaks the pool: the episodes not yet
+    finished come back as ``failed`` with that reason instead of hanging the run.
+    """
     if workers <= 1:
         runner._ENVS.clear()
         runner._AGENTS.clear()
@@ -156,13 +163,28 @@ def _results(tasks: Sequence[EpisodeTask], workers: int) -> Iterator[dict[str, A
     # fork keeps agents registered at run time (tests) visible in the workers; the parent never
     # builds an agent, so no torch thread pool exists yet when it forks.
     method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-    pool = mp.get_context(method).Pool(workers, initializer=runner.worker_init)
+    pool = ProcessPoolExecutor(
+        workers, mp_context=mp.get_context(method), initializer=runner.worker_init
+    )
+    futures = {pool.submit(run_task, task): task for task in tasks}  # FIFO: longest first
     try:
-        yield from pool.imap_unordered(run_task, tasks, chunksize=1)
-        pool.close()
+        for future in as_completed(futures):
+            try:
+                yield future.result()
+            except BrokenProcessPool as exc:
+                task = futures[future]
+                yield {"kind": "failed", "agent": task.agent, "scenario": task.scenario,
+                       "seed": task.seed, "sweep": task.sweep, "model_error": task.model_error,
+                       "reason": f"worker process died: {exc}"}  # fmt: skip
     finally:
-        pool.terminate()
-        pool.join()
+        # Also on Ctrl-C: drop the queue and stop the workers now, not after their episodes.
+        processes = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in processes:
+            proc.join(timeout=5)
 
 
 def run_evaluation(

@@ -1,7 +1,9 @@
 """Command line of ``evaluate.py`` (also ``python -m agents.evaluation``).
 
-Exit codes: 0 done, 1 output folder not writable or the paper reproduction failed, 2 bad usage
-(unknown agent or scenario, bad value), 130 interrupted (finished episodes are saved).
+Exit codes: 0 done, 1 output folder not writable, some episodes failed (an agent or the env
+raised, or a worker died: listed under ``failed`` in results.json) or the paper reproduction
+failed, 2 bad usage (unknown agent or scenario, bad value), 130 interrupted (finished episodes
+are saved).
 """
 
 from __future__ import annotations
@@ -62,8 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
         f"(from {EVAL_SEED_BASE} up, disjoint from training), in parallel worker processes. "
         "Prints a table and writes results.json, results.csv, summary.csv, results.md and "
         "figures to --out.",
-        epilog="Exit codes: 0 done, 1 output not writable, 2 bad usage, 130 interrupted "
-        "(finished episodes are kept in valid results files).",
+        epilog="Exit codes: 0 done, 1 output not writable or some episodes failed (listed in "
+        "results.json), 2 bad usage, 130 interrupted (finished episodes are kept in valid "
+        "results files).",
     )
     parser.add_argument(
         "--agents",
@@ -188,4 +191,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 1
-    return 130 if result.interrupted else 0
+    if result.interrupted:
+        return 130
+    return 1 if result.failed else 0
