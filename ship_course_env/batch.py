@@ -192,8 +192,9 @@ def measure(
             p[C_PHI1] * p[C_GAIN1],
             p[C_PHI2] * p[C_GAIN2],
         )
+        row = info[i]
         for k in range(N_INFO):
-            info[k, i] = values[k]
+            row[k] = values[k]
 
 
 @numba.njit(cache=True)
@@ -306,8 +307,9 @@ class ShipBatch:
         self.measured = np.zeros((n, N_MEASURE))
         # float32, the observation space's dtype: the kernel writes it, the envs hand out copies.
         self.obs = np.zeros((n, OBS_SIZE), dtype=np.float32)
-        # One row per info key (the vector env copies it whole into per-key arrays).
-        self.info = np.zeros((N_INFO, n))
+        # One row of float info values per ship (contiguous writes; the vector env hands out
+        # columns of a copy).
+        self.info = np.zeros((n, N_INFO))
         self.noise = np.zeros((n, 4))
         self._noise_buffer = np.zeros((n, NOISE_CHUNK, 4))
         self._noise_next = np.full(n, NOISE_CHUNK, dtype=np.int64)
@@ -401,7 +403,7 @@ class ShipBatch:
             self.last_action[j],
             self.measured[j],
             self.obs[j],
-            self.info[:, j],
+            self.info[j],
         )
 
     def _draw_noise_row(self, i: int, rng: np.random.Generator) -> None:

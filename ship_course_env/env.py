@@ -111,9 +111,9 @@ def info_from_batch(batch: ShipBatch, i: int) -> dict[str, Any]:
 
     Keys and order: ``INFO_CONTRACT_KEYS``, ``crashed`` (bool), ``INFO_EXTRA_KEYS``, ``step``
     (int), and ``crash_time`` only after a crash (so info values stay finite, no NaN placeholder).
-    The step kernel wrote the float values into ``batch.info[:, i]``.
+    The step kernel wrote the float values into ``batch.info[i]``.
     """
-    values = batch.info[:, i].tolist()
+    values = batch.info[i].tolist()
     crashed = bool(batch.crashed[i])
     info = dict(zip(INFO_CONTRACT_KEYS, values))
     info["crashed"] = crashed

@@ -179,9 +179,10 @@ class ShipCourseVectorEnv(gym.vector.VectorEnv):
         """Per-key arrays in the single env's key order, each followed by its ``_key`` mask."""
         batch = self._batch
         n = self.num_envs
-        values = batch.info.copy()  # one row per float key
+        # One copy of the (n, keys) float matrix; each key's array is a column view of it.
+        values = batch.info.copy()
         if mask is not None and not mask.all():
-            values[:, ~mask] = 0.0  # envs that did not report, as SyncVectorEnv leaves them
+            values[~mask] = 0.0  # envs that did not report, as SyncVectorEnv leaves them
         crashed = batch.crashed.copy()
         steps = batch.steps.copy()
         if mask is not None:
@@ -190,12 +191,12 @@ class ShipCourseVectorEnv(gym.vector.VectorEnv):
         report = np.ones(n, dtype=np.bool_) if mask is None else mask.copy()
         info: dict[str, Any] = {}
         for k, key in enumerate(INFO_CONTRACT_KEYS):
-            info[key] = values[k]
+            info[key] = values[:, k]
             info["_" + key] = report.copy()
         info["crashed"] = crashed
         info["_crashed"] = report.copy()
         for k, key in enumerate(INFO_EXTRA_KEYS):
-            info[key] = values[N_CONTRACT + k]
+            info[key] = values[:, N_CONTRACT + k]
             info["_" + key] = report.copy()
         info["step"] = steps
         info["_step"] = report.copy()
