@@ -678,3 +678,20 @@ def test_vector_invalid_actions_raise_value_error(num_envs, bad):
         venv.step(actions)
     obs, *_ = venv.step(good)  # still usable
     assert np.all(np.isfinite(obs))
+
+
+@settings(max_examples=examples(0.1))  # a matplotlib frame costs ~0.3 s
+@given(data=st.data(), scenario=st.sampled_from(SCENARIOS), seed=seeds)
+def test_rgb_array_render_survives_any_episode(data, scenario, seed):
+    """Frames are uint8 RGB of one size after reset and after any episode (crashes included)."""
+    overrides = data.draw(documented_overrides(scenario), label="overrides")
+    values = data.draw(action_values(max_len=40), label="actions")
+    env = make(scenario, render_mode="rgb_array", **overrides)
+    env.reset(seed=seed)
+    first = env.render()
+    run_episode(env, seed, values)
+    last = env.render()
+    env.close()
+    for frame in (first, last):
+        assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert first.shape == last.shape
