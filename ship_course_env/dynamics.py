@@ -184,21 +184,19 @@ N_ROWS = 29
 
 
 @numba.njit(cache=True, inline="always")
-def _phi0_start(
-    kind: int, params: np.ndarray, t0: float, half_step: float
-) -> tuple[float, float, float, float]:
-    """Sine, cosine and half-substep rotation of the paper sinusoid's argument at ``t0``.
+def _phi0_start(kind: int, params: np.ndarray, t0: float) -> tuple[float, float]:
+    """Sine and cosine of the paper sinusoid's argument ``omega t0 - phase`` (zeros for others).
 
     The paper schedule ``level (sin(omega t - phase) + offset)`` is evaluated on the substep grid
-    ``t0 + j h/2`` by rotating ``(sin, cos)`` with the angle-addition formulas: 4 trigonometric
-    calls a control step instead of 2 a substep, with a rounding drift of a few ulp over a step
-    (far below the integrator's 1e-6). Other kinds return zeros and use :func:`phi0_at` directly.
+    ``t0 + j h/2`` by rotating ``(sin, cos)`` by ``omega h/2`` with the angle-addition formulas:
+    2 trigonometric calls a control step (plus 2 per distinct ``omega`` in a block) instead of 2
+    a substep, with a rounding drift of a few ulp over a step (far below the integrator's 1e-6).
+    Other kinds use :func:`phi0_at` directly.
     """
     if kind != PAPER:
-        return 0.0, 0.0, 0.0, 0.0
+        return 0.0, 0.0
     arg = params[1] * t0 - params[2]
-    rot = params[1] * half_step
-    return math.sin(arg), math.cos(arg), math.sin(rot), math.cos(rot)
+    return math.sin(arg), math.cos(arg)
 
 
 @numba.njit(cache=True, fastmath={"contract"})
@@ -307,6 +305,7 @@ def advance(
         m = min(B, n - start)
         moving_rudder = False
         other_schedule = False
+        rot_omega, rot_sin, rot_cos = math.nan, 0.0, 1.0
         for b in range(m):
             i = start + b
             s = state[i]
@@ -326,7 +325,12 @@ def advance(
             else:
                 moving_rudder = True
             kind = phi0_kind[i]
-            sn, cs, rs, rc = _phi0_start(kind, phi0_par[i], t0[i], half)
+            sn, cs = _phi0_start(kind, phi0_par[i], t0[i])
+            if kind == PAPER and phi0_par[i, 1] != rot_omega:
+                # Ships of a block usually share omega: its rotation is computed once.
+                rot_omega = phi0_par[i, 1]
+                rot_sin, rot_cos = math.sin(rot_omega * half), math.cos(rot_omega * half)
+            rs, rc = (rot_sin, rot_cos) if kind == PAPER else (0.0, 0.0)
             w[R_SIN * B + b], w[R_COS * B + b] = sn, cs
             w[R_ROT_SIN * B + b], w[R_ROT_COS * B + b] = rs, rc
             g0, lvl, off = plant_gain[i, 0], phi0_par[i, 0], phi0_par[i, 3]

@@ -34,6 +34,7 @@ from .env import RESET_OPTION_KEYS, validate_action
 from .scenarios import Scenario, apply_overrides, make_scenario, sample
 
 N_CONTRACT = len(INFO_CONTRACT_KEYS)
+N_KEYS = N_CONTRACT + len(INFO_EXTRA_KEYS) + 2  # the float keys, crashed, step
 
 
 class ShipCourseVectorEnv(gym.vector.VectorEnv):
@@ -188,18 +189,21 @@ class ShipCourseVectorEnv(gym.vector.VectorEnv):
         if mask is not None:
             crashed &= mask
             steps[~mask] = 0
-        report = np.ones(n, dtype=np.bool_) if mask is None else mask.copy()
+        # Masks: one block, a row per key (True where the env reported it).
+        report = np.ones((N_KEYS, n), dtype=np.bool_)
+        if mask is not None:
+            report[:] = mask
         info: dict[str, Any] = {}
         for k, key in enumerate(INFO_CONTRACT_KEYS):
             info[key] = values[:, k]
-            info["_" + key] = report.copy()
+            info["_" + key] = report[k]
         info["crashed"] = crashed
-        info["_crashed"] = report.copy()
+        info["_crashed"] = report[N_CONTRACT]
         for k, key in enumerate(INFO_EXTRA_KEYS):
             info[key] = values[:, N_CONTRACT + k]
-            info["_" + key] = report.copy()
+            info["_" + key] = report[N_CONTRACT + 1 + k]
         info["step"] = steps
-        info["_step"] = report.copy()
+        info["_step"] = report[N_KEYS - 1]
         if crashed.any():
             info["crash_time"] = np.where(crashed, batch.crash_time, 0.0)
             info["_crash_time"] = crashed.copy()
