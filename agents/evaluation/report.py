@@ -162,7 +162,7 @@ def markdown(
     lines: list[str] = []
     rows = main_rows(summary)
     if rows:
-        headers = [h for _, h in MAIN_COLUMNS]
+        headers = [h.replace("|", "\\|") for _, h in MAIN_COLUMNS]  # a bare | splits the cell
         lines += ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
         lines.append("")
