@@ -14,7 +14,8 @@ Parameter draws, two tiers (``PHYSICAL`` and ``DOCUMENTED`` below):
   decades), where the physics may be silly (``dt = 10 s``, ``phi1 = 1e4``, ``wave_omega = 100``)
   but the contract still holds: finite observations, a crash instead of an overflow, no exception.
 
-Episodes are kept short (``horizon`` overridden to at most ~150 steps) so the suite runs in CI in a
+Episodes are kept short (``horizon`` overridden to at most 300 steps, just past the 256-step
+noise chunk of the batch) so the suite runs in CI in a
 few minutes; the example counts come from the Hypothesis profile (see ``conftest.py``).
 """
 
@@ -45,7 +46,7 @@ SCENARIOS = list_scenarios()
 PAPER_FAMILY = {s for s in SCENARIOS if s.startswith("paper")}
 SHIP_FAMILY = {s for s in SCENARIOS if s.startswith("frigate")}  # scenarios with a ship model
 DEG = math.pi / 180.0
-MAX_STEPS = 150
+MAX_STEPS = 300  # > NOISE_CHUNK (256): noise buffer refills happen inside episodes
 F32_MAX = float(np.finfo(np.float32).max)
 F32_TINY = float(np.finfo(np.float32).smallest_subnormal)
 
@@ -356,7 +357,7 @@ def test_paper_blow_up_is_a_crash_never_an_exception(action, dt, substeps, level
 def test_same_seed_same_actions_bit_identical(scenario, data, seed, container):
     """Two fresh envs, and one env reused after another episode, give bit-identical traces."""
     overrides = data.draw(physical_overrides(scenario), label="overrides")
-    values = data.draw(action_values(max_len=60), label="actions")
+    values = data.draw(action_values(), label="actions")
     other_seed = data.draw(seeds, label="seed of the episode before")
     a, b = make(scenario, **overrides), make(scenario, **overrides)
     first = run_episode(a, seed, values, container)
@@ -556,7 +557,7 @@ def make_vec(scenario: str, num_envs: int, **overrides: Any) -> gym.vector.Vecto
 
 
 @st.composite
-def vector_actions(draw, num_envs: int, max_len: int = 80) -> np.ndarray:
+def vector_actions(draw, num_envs: int, max_len: int = MAX_STEPS) -> np.ndarray:
     """``(steps, num_envs, 1)`` float32 actions; each env's column of its own kind."""
     columns = [draw(action_values(max_len=max_len), label=f"env {i}") for i in range(num_envs)]
     length = max(len(c) for c in columns)
@@ -636,7 +637,7 @@ def test_vector_env_i_matches_single_env_with_seed_plus_i(scenario, data, seed, 
     """Env ``i`` of the vector env reproduces a single env reset with ``seed + i`` (until its
     first episode ends), to floating-point tolerance."""
     overrides = data.draw(physical_overrides(scenario), label="overrides")
-    actions = data.draw(vector_actions(num_envs, max_len=60), label="actions")
+    actions = data.draw(vector_actions(num_envs), label="actions")
     venv = make_vec(scenario, num_envs, **overrides)
     v_obs, _ = venv.reset(seed=seed)
     singles = [make(scenario, **overrides) for _ in range(num_envs)]
