@@ -269,6 +269,26 @@ def check_info(info: dict[str, Any]) -> None:
         assert math.isfinite(value), (key, value)
 
 
+def check_obs_table(obs: np.ndarray, info: dict[str, Any], sc: Any) -> None:
+    """The observation is what the env docstring's table says (clipped to +-10)."""
+    h, r, a = sc.scales()
+    expected = [
+        info["error"] / h,
+        (info["yaw_rate"] - info["yaw_ref_dot"]) / r,
+        info["yaw_ref"] / h,
+        info["yaw_ref_dot"] / r,
+        info["yaw_ref_ddot"] / a,
+        None,  # phi0 / max phi0: the max is sampled over the horizon, not a closed form
+        info["rudder"] / info["rudder_max"],
+        info["action"],
+    ]
+    for k, value in enumerate(expected):
+        if value is None or not math.isfinite(value):
+            continue
+        want = np.float32(min(max(value, -10.0), 10.0))
+        assert obs[k] == pytest.approx(want, rel=1e-5, abs=1e-6), (k, obs[k], value)
+
+
 def run_episode(
     env: gym.Env, seed: int | None, values: list[float], container: str = "f32"
 ) -> list[tuple[Any, ...]]:
@@ -278,6 +298,7 @@ def run_episode(
     check_obs(env, obs)
     check_info(info)
     sc = env.unwrapped.episode_scenario
+    check_obs_table(obs, info, sc)
     low, high = reward_bounds(sc.survival_bonus, sc.rudder_penalty)
     trace: list[tuple[Any, ...]] = [(obs.tobytes(), tuple(sorted(info.items())))]
     for value in values:
@@ -294,8 +315,11 @@ def run_episode(
             assert 0.0 <= info["crash_time"] <= info["t"]
         else:
             assert abs(info["yaw_rate_true"]) <= sc.crash_yaw_rate, info
-        # Truncation exactly at the horizon, for any dt.
+        # Truncation exactly at the horizon, for any dt; time advances by dt per step.
         assert truncated == (not terminated and info["step"] >= sc.n_steps)
+        if not terminated:
+            assert info["t"] == pytest.approx(info["step"] * sc.dt, rel=1e-12)
+        check_obs_table(obs, info, sc)
         trace.append((obs.tobytes(), reward, terminated, truncated, tuple(sorted(info.items()))))
         if terminated or truncated:
             break
