@@ -198,6 +198,67 @@ def measure(
 
 
 @numba.njit(cache=True)
+def _reset_row_kernel(
+    i: int,
+    yaw: float,
+    yaw_rate: float,
+    wave_pos: float,
+    wave_vel: float,
+    wind0: float,
+    n_steps0: int,
+    first_noise: bool,
+    state: np.ndarray,
+    t: np.ndarray,
+    steps: np.ndarray,
+    n_steps: np.ndarray,
+    params: np.ndarray,
+    iparams: np.ndarray,
+    noise: np.ndarray,
+    noise_buffer: np.ndarray,
+    noise_next: np.ndarray,
+    wind: np.ndarray,
+    wave_input: np.ndarray,
+    last_action: np.ndarray,
+    crashed: np.ndarray,
+    crash_time: np.ndarray,
+    out: np.ndarray,
+    obs: np.ndarray,
+    info: np.ndarray,
+) -> None:
+    # Row ``i`` at the start of an episode (its parameters are already set), then ``measure``.
+    s = state[i]
+    s[:] = 0.0
+    s[YAW], s[YAW_RATE], s[WAVE_POS], s[WAVE_VEL] = yaw, yaw_rate, wave_pos, wave_vel
+    wind[i] = wind0
+    wave_input[i] = 0.0
+    t[i] = 0.0
+    steps[i] = 0
+    n_steps[i] = n_steps0
+    last_action[i] = 0.0
+    crashed[i] = False
+    crash_time[i] = math.nan
+    if first_noise:  # the chunk was just refilled by the caller
+        for j in range(4):
+            noise[i, j] = noise_buffer[i, 0, j]
+        noise_next[i] = 1
+    else:
+        noise[i, :] = 0.0
+    j = slice(i, i + 1)
+    measure(
+        state[j],
+        t[j],
+        params[j],
+        iparams[j],
+        noise[j],
+        crashed[j],
+        last_action[j],
+        out[j],
+        obs[j],
+        info[j],
+    )
+
+
+@numba.njit(cache=True)
 def _phi0_extremes(kind: int, par: np.ndarray, grid: np.ndarray) -> tuple[float, float]:
     # Compiled twin of ``Phi0Schedule.min_max`` (same grid, same ``phi0_at``): a reset would
     # otherwise spend ~1 ms in 801 Python calls.
@@ -323,6 +384,58 @@ class ShipBatch:
         """Start ship ``i`` on ``scenario`` (already sampled), drawing its initial disturbances."""
         if scenario.dt != self.dt or scenario.substeps != self.substeps:
             raise ValueError("every ship of a batch needs the same dt and substeps")
+        # The parameter rows depend on the scenario only and steps never write them: a row
+        # reset again with the same (frozen) scenario object keeps them (a fixed scenario's
+        # reset then costs ~10 us instead of ~40 us; crashing learners reset very often).
+        if self.scenarios[i] is not scenario:
+            self._set_parameters(i, scenario)
+        has_noise = bool(self.iparams[i, I_HAS_NOISE])
+        # A batch keeps checking for noise once any ship had some (cheap; never wrong).
+        self._any_noise = has_noise if self.n == 1 else (self._any_noise or has_noise)
+        wave_pos = wave_vel = wind = 0.0
+        if has_noise:  # draws in this order from the ship's generator: waves, wind, noise
+            if scenario.wave_std > 0:
+                pos, vel = stationary_wave_state(
+                    rng, np.array([scenario.wave_std]), np.array([scenario.wave_omega])
+                )
+                wave_pos, wave_vel = pos[0], vel[0]
+            if scenario.wind_std > 0:
+                wind = scenario.wind_std * rng.standard_normal()
+            self._refill(i, rng)
+        first_noise = has_noise
+        self.scenarios[i] = scenario
+        # Clear the row's state, clocks and crash flags, take its first noise row and measure,
+        # in one compiled call (the same writes in Python cost ~3 us a reset).
+        _reset_row_kernel(
+            i,
+            scenario.initial_yaw,
+            scenario.initial_yaw_rate,
+            wave_pos,
+            wave_vel,
+            wind,
+            scenario.n_steps,
+            first_noise,
+            self.state,
+            self.t,
+            self.steps,
+            self.n_steps,
+            self.params,
+            self.iparams,
+            self.noise,
+            self._noise_buffer,
+            self._noise_next,
+            self.wind,
+            self.wave_input,
+            self.last_action,
+            self.crashed,
+            self.crash_time,
+            self.measured,
+            self.obs,
+            self.info,
+        )
+
+    def _set_parameters(self, i: int, scenario: Scenario) -> None:
+        """Fill row ``i`` of ``params`` and ``iparams`` from ``scenario``."""
         schedule, phi1, phi2 = scenario.plant()
         path = scenario.path()
         h, r, a = scenario.scales()
@@ -369,52 +482,6 @@ class ShipBatch:
             or scenario.yaw_rate_noise_std > 0
         )
         self.iparams[i] = schedule.kind, path.kind, int(has_noise)
-        # A batch keeps checking for noise once any ship had some (cheap; never wrong).
-        self._any_noise = has_noise if self.n == 1 else (self._any_noise or has_noise)
-        self.state[i] = 0.0
-        self.state[i, YAW] = scenario.initial_yaw
-        self.state[i, YAW_RATE] = scenario.initial_yaw_rate
-        self.wind[i] = 0.0
-        self.wave_input[i] = 0.0
-        if scenario.wave_std > 0:
-            pos, vel = stationary_wave_state(
-                rng, np.array([scenario.wave_std]), np.array([scenario.wave_omega])
-            )
-            self.state[i, WAVE_POS], self.state[i, WAVE_VEL] = pos[0], vel[0]
-        if scenario.wind_std > 0:
-            self.wind[i] = scenario.wind_std * rng.standard_normal()
-        self.t[i] = 0.0
-        self.steps[i] = 0
-        self.n_steps[i] = scenario.n_steps
-        self.last_action[i] = 0.0
-        self.crashed[i] = False
-        self.crash_time[i] = np.nan
-        self._noise_next[i] = NOISE_CHUNK
-        self.scenarios[i] = scenario
-        self._draw_noise_row(i, rng)
-        j = slice(i, i + 1)
-        measure(
-            self.state[j],
-            self.t[j],
-            self.params[j],
-            self.iparams[j],
-            self.noise[j],
-            self.crashed[j],
-            self.last_action[j],
-            self.measured[j],
-            self.obs[j],
-            self.info[j],
-        )
-
-    def _draw_noise_row(self, i: int, rng: np.random.Generator) -> None:
-        if not self.iparams[i, I_HAS_NOISE]:
-            self.noise[i] = 0.0
-            return
-        if self._noise_next[i] >= NOISE_CHUNK:
-            self._noise_buffer[i] = rng.standard_normal((NOISE_CHUNK, 4))
-            self._noise_next[i] = 0
-        self.noise[i] = self._noise_buffer[i, self._noise_next[i]]
-        self._noise_next[i] += 1
 
     # ---- stepping -------------------------------------------------------------------------
     def step(

@@ -54,6 +54,7 @@ naming the field and its allowed range.
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any, ClassVar
 
@@ -106,6 +107,39 @@ def validate_action(action: Any, n: int | None = None) -> np.ndarray:
 _FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
+class StepInfo(dict):
+    """The ``info`` dict, with a fast ``deepcopy``: its own values are immutable scalars.
+
+    SB3's DummyVecEnv deep-copies every env's info on every step; the generic ``deepcopy`` of
+    23 floats costs ~20 us, more than the step itself. Values added by others (SB3's
+    ``terminal_observation``, Monitor's ``episode``) are still deep-copied.
+    """
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> StepInfo:
+        out = StepInfo(self)
+        for key in self.keys() - _SCALAR_KEYS:
+            out[key] = _deep_copy(self[key], memo)
+        return out
+
+
+_ATOMIC = (float, int, bool, str, type(None), np.float64, np.float32, np.int64, np.bool_)
+
+
+def _deep_copy(value: Any, memo: dict[int, Any]) -> Any:
+    # deepcopy, with shortcuts for what SB3 and its Monitor put into infos on episode ends
+    # (a numeric observation array, a dict of floats): same result, a fraction of the time.
+    kind = type(value)
+    if kind in _ATOMIC:
+        return value
+    if kind is np.ndarray and value.dtype != object:
+        return value.copy()
+    if kind is dict and all(type(v) in _ATOMIC for v in value.values()):
+        return dict(value)
+    return copy.deepcopy(value, memo)
+
+
 def info_from_batch(batch: ShipBatch, i: int) -> dict[str, Any]:
     """The ``info`` dict of ship ``i`` (floats): the model quantities the paper's controllers use.
 
@@ -115,7 +149,7 @@ def info_from_batch(batch: ShipBatch, i: int) -> dict[str, Any]:
     """
     values = batch.info[i].tolist()
     crashed = bool(batch.crashed[i])
-    info = dict(zip(INFO_CONTRACT_KEYS, values))
+    info = StepInfo(zip(INFO_CONTRACT_KEYS, values))
     info["crashed"] = crashed
     info.update(zip(INFO_EXTRA_KEYS, values[N_CONTRACT:]))
     info["step"] = int(batch.steps[i])
@@ -125,6 +159,7 @@ def info_from_batch(batch: ShipBatch, i: int) -> dict[str, Any]:
 
 
 N_CONTRACT = len(INFO_CONTRACT_KEYS)
+_SCALAR_KEYS = frozenset((*INFO_CONTRACT_KEYS, "crashed", *INFO_EXTRA_KEYS, "step", "crash_time"))
 
 
 class ShipCourseEnv(gym.Env):
