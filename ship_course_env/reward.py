@@ -3,9 +3,9 @@
 ``r = s + (1 - s) exp(-(e / sigma)^2) - c (mu / mu_max)^2`` on a step that does not crash, and
 ``r = 0`` on the step that crashes. ``e`` is the true heading error (rad), ``mu`` the applied
 rudder, ``s`` the survival bonus (default 0.1), ``c`` the rudder penalty (default 0.1, at most 0.5)
-and ``sigma`` matched to the scenario. With ``c <= s`` every surviving step earns at least
-``s - c >= 0``, so ending an episode by crashing can never pay more than surviving; with the
-defaults ``r`` lies in ``[0, 1]``. The survival term and the wide Gaussian give a learner a signal
+and ``sigma`` matched to the scenario. With ``c <= s`` (which ``make`` enforces) every surviving
+step earns at least ``s - c >= 0``, so ending an episode by crashing can never pay more than
+surviving; ``r`` lies in ``[s - c, 1]`` on surviving steps and is 0 on the crash step. The survival term and the wide Gaussian give a learner a signal
 from its first episodes: a ship that only survives earns ``s`` per step.
 """
 

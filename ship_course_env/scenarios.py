@@ -367,6 +367,13 @@ def _check_not_ignored(scenario: Scenario, overrides: dict[str, Any]) -> None:
 
 
 def _check_consistency(s: Scenario) -> None:
+    if s.rudder_penalty > s.survival_bonus:
+        # Then a surviving step could earn less than the crash step's 0 and crashing would pay.
+        raise ValueError(
+            f"rudder_penalty={s.rudder_penalty} > survival_bonus={s.survival_bonus}: a surviving "
+            "step could earn less than a crash (reward 0), so crashing would pay; need "
+            "rudder_penalty <= survival_bonus"
+        )
     if s.ship:
         s.plant()  # raises if the speed is outside the ship's data
     sched = s.phi0_schedule

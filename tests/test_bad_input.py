@@ -181,6 +181,8 @@ def test_every_numeric_field_rejects_bad_values_naming_field_and_range(name, val
         ("frigate-turns", "phi0_value", 0.1, "phi0_value: on scenario 'frigate-turns'"),
         ("frigate-turns", "speed", 30.0, "speed=30.0: the Norrbin frigate data cover 6.0 to 12.0"),
         ("paper", "warp_drive", 1, "unknown parameter 'warp_drive' for scenario 'paper'; allowed:"),
+        ("paper", "rudder_penalty", 0.2, "rudder_penalty=0.2 > survival_bonus=0.1"),
+        ("paper", "survival_bonus", 0.0, "need rudder_penalty <= survival_bonus"),
     ],
 )
 def test_structured_fields_reject_bad_values_with_a_clear_message(scenario, key, value, needle):

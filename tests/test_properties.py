@@ -195,6 +195,16 @@ def physical_overrides(draw, scenario: str) -> dict[str, Any]:
     keys = draw(st.lists(st.sampled_from(sorted(table)), unique=True, max_size=8))
     overrides = {k: draw(table[k]) for k in keys}
     overrides.update(draw(time_grid(scenario)))
+    return _crash_never_pays(scenario, overrides)
+
+
+def _crash_never_pays(scenario: str, overrides: dict[str, Any]) -> dict[str, Any]:
+    """Keep ``rudder_penalty <= survival_bonus``, which ``make`` requires (else crashing pays)."""
+    if "rudder_penalty" in overrides or "survival_bonus" in overrides:
+        preset = make_scenario(scenario)
+        bonus = overrides.get("survival_bonus", preset.survival_bonus)
+        penalty = overrides.get("rudder_penalty", preset.rudder_penalty)
+        overrides["rudder_penalty"] = min(penalty, bonus)
     return overrides
 
 
@@ -210,7 +220,7 @@ def documented_overrides(draw, scenario: str) -> dict[str, Any]:
         overrides["model_error_random"] = draw(st.booleans())
     overrides["action_mode"] = draw(st.sampled_from(["angle", "rate"]))
     overrides.update(draw(time_grid(scenario, documented=True)))
-    return overrides
+    return _crash_never_pays(scenario, overrides)
 
 
 EXTREMES = [-1.0, 1.0, -1.0000001, 1.5, -3.0, 1e6, -1e6, F32_MAX, -F32_MAX]
