@@ -730,3 +730,43 @@ def test_rgb_array_render_survives_any_episode(data, scenario, seed):
     for frame in (first, last):
         assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
     assert first.shape == last.shape
+
+
+reset_options = st.one_of(
+    st.none(),
+    st.fixed_dictionaries(
+        {},
+        optional={
+            "initial_yaw": _uniform(-0.5, 0.5),
+            "initial_yaw_rate": _uniform(-0.05, 0.05),
+            "model_error": st.one_of(_uniform(-0.3, 0.3), st.tuples(*[_uniform(-0.3, 0.3)] * 3)),
+        },
+    ),
+)
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+@settings(max_examples=examples(0.15))
+@given(
+    data=st.data(),
+    episodes=st.lists(st.tuples(seeds, reset_options), min_size=2, max_size=4),
+)
+def test_reused_env_matches_fresh_env_for_any_reset_sequence(scenario, data, episodes):
+    """Nothing of an episode (cached parameters, noise, options) leaks into the next one: a
+    reused env gives, episode by episode, what a fresh env gives with the same seed and options."""
+    overrides = data.draw(physical_overrides(scenario), label="overrides")
+    values = data.draw(action_values(max_len=80), label="actions")
+    reused = make(scenario, **overrides)
+    for seed, options in episodes:
+        fresh = make(scenario, **overrides)
+        traces = []
+        for env in (reused, fresh):
+            obs, info = env.reset(seed=seed, options=options)
+            trace = [(obs.tobytes(), tuple(sorted(info.items())))]
+            for value in values:
+                obs, r, term, trunc, info = env.step(np.array([value], np.float32))
+                trace.append((obs.tobytes(), r, term, trunc, tuple(sorted(info.items()))))
+                if term or trunc:
+                    break
+            traces.append(trace)
+        assert traces[0] == traces[1], (seed, options)
