@@ -56,19 +56,27 @@ class ShipCourseSB3VecEnv(VecEnv):
             raise RuntimeError("step_async() must be called before step_wait()")
         actions = np.asarray(self._actions).reshape(self.num_envs, -1)
         self._actions = None
-        obs, rewards, terminated, truncated, info = self.venv.step(actions)
+        everyone = np.ones(self.num_envs, dtype=np.bool_)
+        if self.info_keys:
+            obs, rewards, terminated, truncated, info = self.venv.step(actions)
+            infos = self._info_dicts(info, everyone)
+        else:  # no per-env info wanted: skip building the info arrays
+            obs, rewards, terminated, truncated = self.venv.step_arrays(actions)
+            infos = [{} for _ in range(self.num_envs)]
         dones = terminated | truncated
-        infos = self._info_dicts(info, np.ones(self.num_envs, dtype=np.bool_))
         if dones.any():
             ended = np.flatnonzero(dones)
             for i in ended:
                 infos[i]["terminal_observation"] = obs[i].copy()
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             # Same-step reset (SB3's convention); the native env then steps them normally.
-            new_obs, reset_info = self.venv.reset(options={"reset_mask": dones})
+            if self.info_keys:
+                new_obs, reset_info = self.venv.reset(options={"reset_mask": dones})
+                for i, d in zip(ended, self._info_dicts(reset_info, dones, ended)):
+                    self.reset_infos[i] = d
+            else:
+                new_obs = self.venv.reset_done(dones)
             obs[dones] = new_obs[dones]
-            for i, d in zip(ended, self._info_dicts(reset_info, dones, ended)):
-                self.reset_infos[i] = d
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:

@@ -144,6 +144,11 @@ class ShipCourseVectorEnv(gym.vector.VectorEnv):
         self, actions: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every env; envs whose episode ended at the previous step are reset instead."""
+        obs, rewards, terminated, truncated = self.step_arrays(actions)
+        return obs, rewards, terminated, truncated, self._infos(None)
+
+    def step_arrays(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``step`` without building ``info`` (the SB3 adapter's path; the arrays are the same)."""
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         a = validate_action(actions, self.num_envs)
@@ -159,7 +164,20 @@ class ShipCourseVectorEnv(gym.vector.VectorEnv):
         terminated = batch.crashed.copy()
         truncated = (batch.steps >= batch.n_steps) & ~terminated
         self._autoreset = terminated | truncated
-        return batch.obs.copy(), rewards, terminated, truncated, self._infos(None)
+        return batch.obs.copy(), rewards, terminated, truncated
+
+    def reset_done(self, mask: np.ndarray) -> np.ndarray:
+        """Reset the envs in ``mask`` now, continuing their generators; return all observations.
+
+        Same as ``reset(options={"reset_mask": mask})`` without building ``info`` (the SB3
+        adapter resets ended episodes in the step that ends them, SB3's convention).
+        """
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before reset_done()")
+        for i in np.flatnonzero(mask):
+            self._reset_env(int(i), None, None)
+        self._autoreset[mask] = False
+        return self._batch.obs.copy()
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (no subprocesses, no renderer)."""

@@ -259,3 +259,27 @@ def test_short_sb3_training_run_on_adapter(algo):
     obs = env.reset()
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (4, 1) and np.all(np.abs(action) <= 1.0)
+
+
+def test_sb3_adapter_with_info_keys_steps_like_without():
+    """Both adapter paths (with per-env info keys, and the lean one) give the same arrays."""
+    kwargs = {"scenario": "paper", "horizon": 0.01}
+    lean = make_sb3_vec_env(n_envs=2, seed=1, monitor=False, **kwargs)
+    rich = make_sb3_vec_env(n_envs=2, seed=1, monitor=False, info_keys=("step",), **kwargs)
+    np.testing.assert_array_equal(lean.reset(), rich.reset())
+    ended = 0
+    for _ in range(25):
+        actions = np.array([[1.0], [0.0]], np.float32)  # env 0 crashes, env 1 truncates
+        o1, r1, d1, i1 = lean.step(actions)
+        o2, r2, d2, i2 = rich.step(actions)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        assert all(
+            ("terminal_observation" in a) == ("terminal_observation" in b) for a, b in zip(i1, i2)
+        )
+        assert all("step" in info for info in i2)
+        ended += int(d1.sum())
+        if d2[1]:
+            assert rich.reset_infos[1] == {"step": 0}
+    assert ended > 2
