@@ -100,19 +100,33 @@ PPO_KWARGS = {"n_steps": 512, "batch_size": 256, "n_epochs": 4, "seed": 0, "devi
 PPO_ENVS = 4
 
 
-def ppo_fps(make_env: Callable[[], object], timesteps: int, repeats: int) -> float:
-    import torch
+def ppo_fps(make_env: Callable[[], object], timesteps: int) -> float:
+    """PPO training steps/s of one fresh model on ``make_env()`` (after one warm-up update)."""
     from stable_baselines3 import PPO
 
-    torch.set_num_threads(1)  # the same for both envs; avoids oversubscribing 2 shared cores
-    best = 0.0
-    for _ in range(repeats):
-        model = PPO("MlpPolicy", make_env(), **PPO_KWARGS)
-        model.learn(PPO_KWARGS["n_steps"] * PPO_ENVS)  # warm-up: first rollout and update
-        start = time.perf_counter()
-        model.learn(timesteps, reset_num_timesteps=False)
-        best = max(best, timesteps / (time.perf_counter() - start))
-    return best
+    model = PPO("MlpPolicy", make_env(), **PPO_KWARGS)
+    model.learn(PPO_KWARGS["n_steps"] * PPO_ENVS)  # warm-up: first rollout and update
+    start = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    return timesteps / (time.perf_counter() - start)
+
+
+def ppo_rounds(
+    configs: dict[str, Callable[[], object]], timesteps: int, rounds: int
+) -> dict[str, list[float]]:
+    """fps of every config, measured in interleaved rounds (each round runs all configs once).
+
+    Training runs take seconds, long enough for the shared machine's load to change between
+    them; a ratio taken within a round compares runs made under similar load.
+    """
+    import torch
+
+    torch.set_num_threads(1)  # the same for all; avoids oversubscribing 2 shared cores
+    fps: dict[str, list[float]] = {name: [] for name in configs}
+    for _ in range(rounds):
+        for name, make_env in configs.items():
+            fps[name].append(ppo_fps(make_env, timesteps))
+    return fps
 
 
 # ---- numba factor -----------------------------------------------------------------------------
@@ -220,32 +234,38 @@ def main() -> None:
 
         from ship_course_env.sb3 import make_sb3_vec_env
 
-        timesteps = 8 * PPO_KWARGS["n_steps"] * PPO_ENVS
+        timesteps = 4 * PPO_KWARGS["n_steps"] * PPO_ENVS
+        rounds = max(3, r + 2)
         print(
             f"\n3. SB3 PPO training fps ({PPO_ENVS} envs, {PPO_KWARGS}, {timesteps} steps timed, "
-            "torch 1 thread)"
+            f"torch 1 thread, {rounds} interleaved rounds: best fps, median of per-round ratios)"
         )
-        fps_ship = ppo_fps(lambda: make_vec_env(SHIP, n_envs=PPO_ENVS, seed=0), timesteps, r)
-        fps_pend = ppo_fps(
-            lambda: make_vec_env("Pendulum-v1", n_envs=PPO_ENVS, seed=0), timesteps, r
-        )
-        fps_native = ppo_fps(lambda: make_sb3_vec_env(n_envs=PPO_ENVS, seed=0), timesteps, r)
-        fps_frigate = ppo_fps(
-            lambda: make_vec_env(
+        configs = {
+            "PPO on ShipCourse-v0 (make_vec_env, DummyVecEnv)": lambda: make_vec_env(
+                SHIP, n_envs=PPO_ENVS, seed=0
+            ),
+            "PPO on Pendulum-v1 (make_vec_env, DummyVecEnv)": lambda: make_vec_env(
+                "Pendulum-v1", n_envs=PPO_ENVS, seed=0
+            ),
+            "PPO on ShipCourse-v0 (native adapter)": lambda: make_sb3_vec_env(
+                n_envs=PPO_ENVS, seed=0
+            ),
+            "PPO on ShipCourse-v0 frigate-turns (make_vec_env)": lambda: make_vec_env(
                 SHIP, n_envs=PPO_ENVS, seed=0, env_kwargs={"scenario": "frigate-turns"}
             ),
-            timesteps,
-            r,
-        )
-        show("PPO on ShipCourse-v0 (make_vec_env, DummyVecEnv)", fps_ship)
-        show("PPO on Pendulum-v1 (make_vec_env, DummyVecEnv)", fps_pend)
-        show("PPO on ShipCourse-v0 (native adapter)", fps_native)
-        show("PPO on ShipCourse-v0 frigate-turns (make_vec_env)", fps_frigate)
-        print(f"  ratio ShipCourse / Pendulum = {fps_ship / fps_pend:.2f}x   (goal >= 0.9x)")
+        }
+        fps = ppo_rounds(configs, timesteps, rounds)
+        for name, values in fps.items():
+            show(name, max(values), "rounds: " + " ".join(f"{v:,.0f}" for v in values))
+        ship, pend, native, frigate = (np.array(v) for v in fps.values())
         print(
-            f"  native adapter / Pendulum = {fps_native / fps_pend:.2f}x, frigate-turns / "
-            f"Pendulum = {fps_frigate / fps_pend:.2f}x (an untrained policy crashes the paper "
-            "plant in ~1 step, so every step there is also an episode end and a reset)"
+            f"  ratio ShipCourse / Pendulum = {np.median(ship / pend):.2f}x   (goal >= 0.9x; "
+            f"per round {' '.join(f'{x:.2f}' for x in ship / pend)})"
+        )
+        print(
+            f"  native adapter / Pendulum = {np.median(native / pend):.2f}x, frigate-turns / "
+            f"Pendulum = {np.median(frigate / pend):.2f}x (an untrained policy crashes the paper "
+            "plant in ~1 step, so there every step is also an episode end and a reset)"
         )
 
     if args.numba:
