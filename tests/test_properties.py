@@ -770,3 +770,47 @@ def test_reused_env_matches_fresh_env_for_any_reset_sequence(scenario, data, epi
                     break
             traces.append(trace)
         assert traces[0] == traces[1], (seed, options)
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+@settings(max_examples=examples(0.05))  # DummyVecEnv deep-copies infos: slow per step
+@given(
+    data=st.data(),
+    seed=st.integers(0, 2**31),
+    num_envs=st.integers(1, 3),
+    info_keys=st.sampled_from([(), ("yaw", "crashed")]),
+)
+def test_sb3_adapter_matches_dummy_vec_env_of_single_envs(
+    scenario, data, seed, num_envs, info_keys
+):
+    """The SB3 adapter over the native vector env (both its paths, with and without info keys)
+    gives what SB3's DummyVecEnv of single envs gives: observations, rewards, dones, same-step
+    resets, ``terminal_observation`` and ``TimeLimit.truncated``."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from ship_course_env.sb3 import make_sb3_vec_env
+
+    overrides = data.draw(physical_overrides(scenario), label="overrides")
+    actions = data.draw(vector_actions(num_envs), label="actions")
+    native = make_sb3_vec_env(
+        scenario, num_envs, seed=seed, monitor=False, info_keys=info_keys, **overrides
+    )
+    dummy = DummyVecEnv([lambda: make(scenario, **overrides)] * num_envs)
+    dummy.seed(seed)
+    a_obs, b_obs = native.reset(), dummy.reset()
+    np.testing.assert_allclose(a_obs, b_obs, rtol=1e-6, atol=1e-6)
+    for step, act in enumerate(actions):
+        native.step_async(act)
+        dummy.step_async(act)
+        a_obs, a_r, a_done, a_info = native.step_wait()
+        b_obs, b_r, b_done, b_info = dummy.step_wait()
+        assert np.all(np.isfinite(a_obs)) and a_obs.dtype == np.float32
+        assert np.array_equal(a_done, b_done), step
+        np.testing.assert_allclose(a_obs, b_obs, rtol=1e-6, atol=1e-6, err_msg=f"step {step}")
+        np.testing.assert_allclose(a_r, b_r, rtol=1e-6, atol=1e-7)
+        for i in np.flatnonzero(a_done):
+            np.testing.assert_allclose(
+                a_info[i]["terminal_observation"], b_info[i]["terminal_observation"], atol=1e-6
+            )
+            assert a_info[i]["TimeLimit.truncated"] == b_info[i]["TimeLimit.truncated"]
