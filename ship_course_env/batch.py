@@ -109,6 +109,18 @@ N_INFO = len(INFO_FLOAT_KEYS)
 
 
 @numba.njit(cache=True)
+def clip_actions(action: np.ndarray, out: np.ndarray) -> bool:
+    """Write ``action`` (flat, float32 or float64) clipped to [-1, 1] into ``out``; False if any
+    entry is not finite (then the caller raises)."""
+    for i in range(action.shape[0]):
+        v = float(action[i])
+        if not math.isfinite(v):
+            return False
+        out[i] = min(max(v, -1.0), 1.0)
+    return True
+
+
+@numba.njit(cache=True)
 def _step_wind(wind: np.ndarray, params: np.ndarray, noise: np.ndarray, dt: float) -> None:
     for i in range(wind.shape[0]):
         std = params[i, C_WIND_STD]

@@ -70,6 +70,7 @@ from .batch import (
     OBS_BOUND,
     OBS_SIZE,
     ShipBatch,
+    clip_actions,
 )
 from .scenarios import Scenario, apply_overrides, make_scenario, sample
 
@@ -89,6 +90,17 @@ def validate_action(action: Any, n: int | None = None) -> np.ndarray:
         if math.isfinite(v):
             out = np.empty(1)
             out[0] = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+            return out
+    if (
+        n is not None
+        and type(action) is np.ndarray
+        and action.dtype in _FAST_DTYPES
+        and action.shape in ((n, 1), (n,))
+    ):
+        # Vector env fast path: one compiled pass (numpy's convert/isfinite/clip take ~25 us
+        # for 4096 actions); a non-finite entry falls through to the checks below.
+        out = np.empty(n)
+        if clip_actions(action.reshape(-1), out):
             return out
     expected = (1,) if n is None else (n, 1)
     try:
