@@ -104,9 +104,16 @@ def validate_action(action: Any, n: int | None = None) -> np.ndarray:
             return out
     expected = (1,) if n is None else (n, 1)
     try:
-        arr = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
     except (TypeError, ValueError):
         raise ValueError(f"action={action!r}: must be numeric with shape {expected}") from None
+    if raw.dtype.kind not in "fiu":
+        # Strings, bools, objects and complex numbers would convert silently: reject them.
+        raise ValueError(
+            f"action has dtype {raw.dtype}: must be numeric (real numbers, float32) "
+            f"with shape {expected}"
+        )
+    arr = raw.astype(np.float64)
     if n is None and arr.shape not in ((1,), ()):
         raise ValueError(f"action has shape {arr.shape}: expected {expected}")
     if n is not None and arr.shape not in ((n, 1), (n,)):

@@ -268,6 +268,12 @@ def test_render_rgb_array_headless():
         (np.array([0.1, 0.2], np.float32), "shape"),
         (np.zeros((1, 1), np.float32), "shape"),
         ("left", "numeric"),
+        (b"1", "dtype"),
+        (True, "dtype"),
+        (np.array(["0.1"]), "dtype"),
+        (np.array([True]), "dtype"),
+        (np.array([1], dtype=object), "dtype"),
+        (np.array([1 + 0j]), "dtype"),
     ],
 )
 def test_bad_actions_raise_value_error(action, match):
