@@ -143,7 +143,7 @@ def test_zero_rudder_survives_paper_episode():
 @pytest.mark.parametrize("dt", [0.005, 0.003])
 def test_truncates_at_horizon_for_any_dt(dt):
     env = make("paper", dt=dt, substeps=max(1, round(dt / 1e-4)), horizon=2.0)
-    steps, terminated, truncated, info = run_zero_rudder(env)
+    steps, _, truncated, info = run_zero_rudder(env)
     assert truncated and steps == math.ceil(2.0 / dt - 1e-9)
     assert info["t"] >= 2.0 - 1e-9
     assert env.unwrapped.dt == dt and env.unwrapped.horizon == 2.0
