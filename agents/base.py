@@ -26,6 +26,24 @@ class Agent(ABC):
     def __init__(self, env: gym.Env) -> None:
         self.action_space = env.action_space
         self.stats: dict[str, float] = {}
+        # Rudder-angle agents also drive the env's rate mode: they command the rate that brings
+        # the rudder to the wanted angle by the end of the interval.
+        scenario = getattr(env.unwrapped, "scenario", None)
+        self._rate_mode = getattr(scenario, "action_mode", "angle") == "rate"
+        if self._rate_mode:
+            self._rate_per_action = float(env.unwrapped.dt) * min(
+                scenario.rate_action_scale, scenario.rudder_rate_max
+            )
+
+    def rudder_to_action(self, mu: float, info: dict[str, Any]) -> float:
+        """The (unclipped) action that commands rudder angle ``mu`` (rad) in the env's mode.
+
+        Angle mode: ``mu / rudder_max``. Rate mode: ``(mu - rudder) / (dt * rate scale)``, the rate
+        that reaches ``mu`` at the end of the control interval.
+        """
+        if self._rate_mode:
+            return (mu - info["rudder"]) / self._rate_per_action
+        return mu / info["rudder_max"]
 
     def reset(self) -> None:
         """Start a new episode (clear internal state and stats)."""

@@ -100,7 +100,7 @@ class PIDAgent(Agent):
             delta = 0.0
         st["steps"] += 1
         st["max_abs_mu"] = max(st["max_abs_mu"], abs(delta))
-        a = delta / limit
+        a = self.rudder_to_action(delta, info)
         if a > 1.0 or a < -1.0:
             st["clipped"] += 1
             a = 1.0 if a > 0.0 else -1.0

@@ -283,13 +283,13 @@ class ZeroingAgent(Agent):
         return phi0
 
     def _emit(self, mu: float, info: dict[str, Any]) -> np.ndarray:
-        """Rudder angle ``mu`` (rad) as an action ``mu / rudder_max`` clipped to [-1, 1]."""
+        """Rudder angle ``mu`` (rad) as an action (``mu / rudder_max`` in angle mode) in [-1, 1]."""
         st = self.stats
         st["steps"] += 1
         amu = abs(mu)
         if amu > st["max_abs_mu"]:
             st["max_abs_mu"] = amu
-        a = mu / info["rudder_max"]
+        a = self.rudder_to_action(mu, info)
         if a > 1.0 or a < -1.0:
             st["clipped"] += 1
             a = 1.0 if a > 0.0 else -1.0

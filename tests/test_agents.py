@@ -344,3 +344,24 @@ def test_ship_defaults_track_the_frigate_without_saturating():
     # Measured: RMSE 0.050 deg, no saturated step (gamma = 5 saturates ~97 % of the steps).
     assert not info["crashed"] and saturated == 0
     assert np.degrees(np.sqrt(np.mean(np.square(errors)))) < 0.1
+
+
+@pytest.mark.parametrize("name", ["zd", "zg", "azg-comp", "pid"])
+def test_scripted_agents_drive_the_rate_mode_too(name):
+    # The same controllers through action_mode="rate": the action is the rudder rate that reaches
+    # the wanted angle at the end of the interval, so the loop behaves as in angle mode.
+    results = {}
+    for mode in ("angle", "rate"):
+        env = gym.make(
+            "ShipCourse-v0", scenario="paper", horizon=2.0, action_mode=mode, rate_action_scale=1e5
+        )
+        agent = agents.make_agent(name, env)
+        obs, info = env.reset(seed=0)
+        agent.reset()
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(agent.act(obs, info))
+            done = terminated or truncated
+        results[mode] = (info["crashed"], info["error_true"])
+    assert results["rate"][0] == results["angle"][0]
+    assert results["rate"][1] == pytest.approx(results["angle"][1], abs=0.005)
