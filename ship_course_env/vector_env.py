@@ -37,6 +37,11 @@ N_CONTRACT = len(INFO_CONTRACT_KEYS)
 N_KEYS = N_CONTRACT + len(INFO_EXTRA_KEYS) + 2  # the float keys, crashed, step
 
 
+# Each ship keeps about 9 KB (parameters, state, a 256-step noise buffer): a million ships is
+# 9 GB, a bound that turns a typo into a clear error instead of a MemoryError.
+MAX_ENVS = 1_000_000
+
+
 class ShipCourseVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` ships of one scenario (each with its own seed and randomized episodes)."""
 
@@ -54,8 +59,8 @@ class ShipCourseVectorEnv(gym.vector.VectorEnv):
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
-        if num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
+        if not 1 <= num_envs <= MAX_ENVS:
+            raise ValueError(f"num_envs={num_envs!r}: allowed range is [1, {MAX_ENVS}]")
         if render_mode is not None:
             raise ValueError(
                 f"render_mode={render_mode!r}: the vector env does not render; allowed: None "

@@ -283,3 +283,9 @@ def test_sb3_adapter_with_info_keys_steps_like_without():
         if d2[1]:
             assert rich.reset_infos[1] == {"step": 0}
     assert ended > 2
+
+
+def test_num_envs_out_of_range_is_a_value_error():
+    for n in (0, 10**7):
+        with pytest.raises(ValueError, match="num_envs"):
+            gym.make_vec("ShipCourse-v0", num_envs=n)
