@@ -108,6 +108,18 @@ def _pct(err: float) -> str:
     return f"{err * 100:+g}%" if err else "0%"
 
 
+def skipped_by_agent(
+    skipped: Sequence[Mapping[str, Any]],
+) -> list[tuple[str, list[str], str]]:
+    """One line per agent: the scenarios it was skipped on and the first reason (the full
+    reason of each scenario is in ``results.json``)."""
+    lines: dict[str, tuple[list[str], str]] = {}
+    for item in skipped:
+        scenarios, _ = lines.setdefault(item["agent"], ([], item["reason"]))
+        scenarios.append(item["scenario"])
+    return [(agent, sc, reason) for agent, (sc, reason) in lines.items()]
+
+
 def print_tables(
     console: Console,
     summary: Sequence[Mapping[str, Any]],
@@ -142,10 +154,8 @@ def print_tables(
             previous = scenario
             table.add_row(scenario, agent, *(cells.get(e, "-") for e in errors))
         console.print(table)
-    for item in skipped:
-        console.print(
-            f"[yellow]skipped[/] {item['agent']} on {item['scenario']}: {escape(item['reason'])}"
-        )
+    for agent, scenarios, reason in skipped_by_agent(skipped):
+        console.print(f"[yellow]skipped[/] {agent} on {', '.join(scenarios)}: {escape(reason)}")
     for item in failed:
         console.print(f"[red]failed[/] {item['agent']} on {_where(item)}: {escape(item['reason'])}")
 
@@ -190,8 +200,8 @@ def markdown(
             tag = " (model)" if name in model_based else ""
             lines.append(f"- `{name}`{tag}: {text}")
         lines.append("")
-    for item in skipped:
-        lines.append(f"- skipped {item['agent']} on {item['scenario']}: {item['reason']}")
+    for agent, scenarios, reason in skipped_by_agent(skipped):
+        lines.append(f"- skipped {agent} on {', '.join(scenarios)}: {reason}")
     for item in failed:
         lines.append(f"- failed {item['agent']} on {_where(item)}: {item['reason']}")
     return "\n".join(lines).rstrip() + "\n"
