@@ -32,6 +32,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import ship_course_env  # noqa: F401  (registers ShipCourse-v0)
+from ship_course_env._atomic import atomic_write_text, atomic_write_with
 from ship_course_env.dynamics import yaw_acceleration
 from ship_course_env.scenarios import make_scenario
 
@@ -710,7 +711,7 @@ def plot_run(run: Run, title: str, path: Path, ref: Reference | None = None) -> 
     c.set_ylim(bottom=1e-12)
     fig.suptitle(f"{title} - dt = {run.dt:g} s, {end}", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path)
+    atomic_write_with(path, lambda p: fig.savefig(p, format="png"))
 
 
 def plot_overlay(runs: dict[str, Run], path: Path) -> None:
@@ -739,7 +740,7 @@ def plot_overlay(runs: dict[str, Run], path: Path) -> None:
         ax.set_xlim(0.0, 40.0)
     fig.suptitle("Paper case (Sec. IV), dt = 1 ms: ZG and adaptive ZG compared", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path)
+    atomic_write_with(path, lambda p: fig.savefig(p, format="png"))
 
 
 # ---- the whole reproduction ---------------------------------------------------------------------
@@ -805,8 +806,8 @@ def write_outputs(
     overlay = {n: runs[(n, 1e-3)] for n in (*PAPER_AGENTS, "azg-comp") if (n, 1e-3) in runs}
     plot_overlay(overlay, out / "overlay.png")
     rows = verdicts(runs, refs)
-    (out / "verdicts.md").write_text(verdict_markdown(rows) + "\n")
-    (out / "dt_convergence.md").write_text(dt_table(runs, refs) + "\n")
+    atomic_write_text(out / "verdicts.md", verdict_markdown(rows) + "\n")
+    atomic_write_text(out / "dt_convergence.md", dt_table(runs, refs) + "\n")
     summary = {
         "runs": [r.summary() for r in runs.values()],
         "max_abs_command_before_crash": {
@@ -832,7 +833,7 @@ def write_outputs(
         "rudder_max": RUDDER_MAX,
         **(extra or {}),
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
     log(
         f"wrote {out}/: {', '.join(f for f, _ in FIGURES.values())}, overlay.png, verdicts.md, "
         "dt_convergence.md, summary.json"

@@ -132,7 +132,9 @@ def rudder_at(
         return target - diff * math.exp(-tau / servo_tau)
     if math.isinf(rate_limit):
         return target
-    return rudder0 + sign * min(rate_limit * tau, gap)
+    if rate_limit * tau >= gap:
+        return target  # reached: return it exactly (rudder0 + gap can round past the limit)
+    return rudder0 + sign * rate_limit * tau
 
 
 @numba.njit(cache=True, inline="always")

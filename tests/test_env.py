@@ -335,3 +335,21 @@ def test_dt_override_keeps_the_internal_step():
         == 25
     )
     assert gym.make("ShipCourse-v0", dt=0.01, substeps=7).unwrapped.scenario.substeps == 7
+
+
+def test_rate_limited_rudder_without_servo_never_passes_its_limit():
+    # rudder0 + sign * gap used to round one ulp past rudder_max (found by the property suite).
+    env = make(
+        "frigate-turns",
+        servo_time_constant=0.0,
+        dt=10.0,
+        substeps=1,
+        horizon=20.0,
+        initial_yaw=-100.0,
+    )
+    env.reset(seed=0)
+    for a in (-0.5, 1.0):
+        _, reward, _, _, info = env.step(np.array([a], np.float32))
+        assert abs(info["rudder"]) <= info["rudder_max"]
+        assert reward >= 0.0
+    assert info["rudder"] == info["rudder_max"]
