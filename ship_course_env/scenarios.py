@@ -140,7 +140,9 @@ class Scenario:
     def scales(self) -> tuple[float, float, float]:
         """Observation scales for heading, rate and acceleration (from the reference)."""
         h, r, acc = self.path().scales()
-        h = max(h, self.heading_scale)
+        # The floor keeps r and acc nonzero for a subnormal heading_scale on a zero reference
+        # (1e-3 * 5e-324 underflows to 0, and the compiled measure would divide by it).
+        h = max(h, self.heading_scale, 1e-9)
         return h, max(r, 1e-3 * h), max(acc, 1e-4 * h)
 
 
@@ -156,7 +158,7 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "phi2": (-1e4, 1e4, False),
     "speed": (0.0, 100.0, False),
     "ref_amplitude_scale": (0.0, 100.0, False),
-    "ref_frequency_scale": (0.0, 100.0, True),
+    "ref_frequency_scale": (1e-6, 100.0, False),  # far below: the scaled omega underflows
     "initial_yaw": (-100.0, 100.0, False),
     "initial_yaw_rate": (-10.0, 10.0, False),
     "rudder_max": (0.0, 1e4, True),
@@ -200,7 +202,7 @@ REFERENCE_RANGES: dict[str, tuple[float, float, bool]] = {
     "bias": (-100.0, 100.0, False),
     "times": (0.0, 1e6, False),
     "headings": (-100.0, 100.0, False),
-    "omega": (0.0, 100.0, True),
+    "omega": (1e-6, 100.0, False),
     "initial": (-100.0, 100.0, False),
 }
 
@@ -367,6 +369,13 @@ def _check_not_ignored(scenario: Scenario, overrides: dict[str, Any]) -> None:
 
 
 def _check_consistency(s: Scenario) -> None:
+    try:  # the scales multiply the path's parameters: a tiny frequency scale underflows omega
+        s.path()
+    except ValueError as exc:
+        raise ValueError(
+            f"ref_frequency_scale={s.ref_frequency_scale!r}, ref_amplitude_scale="
+            f"{s.ref_amplitude_scale!r}: the scaled reference is invalid ({exc})"
+        ) from None
     if s.rudder_penalty > s.survival_bonus:
         # Then a surviving step could earn less than the crash step's 0 and crashing would pay.
         raise ValueError(

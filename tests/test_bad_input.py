@@ -72,7 +72,7 @@ def assert_user_error(proc: subprocess.CompletedProcess, *needles: str) -> None:
         (np.array([0.1, 0.2], np.float32), r"shape \(2,\): expected \(1,\)"),
         (np.zeros((1, 1), np.float32), r"shape \(1, 1\): expected \(1,\)"),
         (np.zeros(0, np.float32), r"shape \(0,\)"),
-        ("left", r"numeric with shape \(1,\)"),
+        ("left", r"must be numeric .*with shape \(1,\)"),
         ({"rudder": 0.1}, "numeric"),
         (1j, "numeric"),
     ],
@@ -85,16 +85,29 @@ def test_bad_action_is_a_value_error_naming_the_action(scenario, action, match):
     assert "action" in str(err.value)
 
 
-# Open (recorded in /work/notes/bugs_found.md, env.py is not this suite's to change): these wrong
-# dtypes are silently converted instead of rejected. Enable once validate_action checks the kind:
-#
-# @pytest.mark.parametrize("action", ["0.5", b"1", True, np.array(["0.1"]), np.array([True]),
-#                                     np.array([1], dtype=object), np.array([1 + 0j])])
-# def test_wrong_action_dtype_is_a_value_error(action):
-#     env = make("frigate-turns")
-#     env.reset(seed=0)
-#     with pytest.raises(ValueError, match="dtype"):
-#         env.step(action)
+@pytest.mark.parametrize(
+    "action",
+    [
+        "0.5",
+        b"1",
+        True,
+        np.array(["0.1"]),
+        np.array([True]),
+        np.array([1], dtype=object),
+        np.array([1 + 0j]),
+    ],
+    ids=repr,
+)
+def test_wrong_action_dtype_is_a_value_error_naming_the_dtype(action):
+    """Found by this suite: these used to be converted silently (a string '0.5' steered)."""
+    env = make("frigate-turns")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action has dtype .*: must be numeric"):
+        env.step(action)
+    venv = gym.make_vec("ShipCourse-v0", num_envs=2, scenario="frigate-turns")
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="must be numeric"):
+        venv.step(np.array([[action], [action]], dtype=np.asarray(action).dtype))
 
 
 def test_step_before_reset_names_the_fix():
@@ -159,7 +172,7 @@ def test_every_numeric_field_rejects_bad_values_naming_field_and_range(name, val
         ("paper", "ref_omegas", 0.5, "ref_omegas=0.5: must be a flat sequence"),
         ("paper", "ref_bias", math.inf, "ref_bias=inf"),
         ("frigate-turns", "ref_initial", None, "ref_initial=None"),
-        ("frigate-turns", "ref_omega", 0.0, "ref_omega=0.0: allowed range is (0.0, 100.0]"),
+        ("frigate-turns", "ref_omega", 0.0, "ref_omega=0.0: allowed range is [1e-06, 100.0]"),
         ("frigate-turns", "ref_headings", [[0.1]], "ref_headings"),
         ("mariner-slowdown", "phi0_speed_ratio", 0.0, "phi0_speed_ratio"),
         ("mariner-slowdown", "phi0_duration", -1.0, "phi0_duration"),

@@ -49,11 +49,6 @@ DEG = math.pi / 180.0
 MAX_STEPS = 300  # > NOISE_CHUNK (256): noise buffer refills happen inside episodes
 F32_MAX = float(np.finfo(np.float32).max)
 F32_TINY = float(np.finfo(np.float32).smallest_subnormal)
-# Open bug (/work/notes/bugs_found.md #7, dynamics.rudder_at, not this suite's file): with no servo
-# and a finite rate limit the rudder can overshoot rudder_max by one ulp, so the reward can fall
-# 5.6e-17 below its lower bound s - c. The exact check is kept out of the suite until it is fixed
-# (see the report); 1e-13 tolerates rounding only, any real breach of the bound is far larger.
-REWARD_SLACK = 1e-13
 
 # ---- strategies -------------------------------------------------------------------------------
 finite = {"allow_nan": False, "allow_infinity": False}
@@ -133,6 +128,8 @@ def _documented(name: str, bounds: tuple[float, float, bool] | None = None) -> s
     """Any value of ``RANGES[name]`` (or ``bounds``): end points, zero, log-uniform in between."""
     lo, hi, low_open = RANGES[name] if bounds is None else bounds
     points = [v for v in (lo, hi, 0.0) if lo <= v <= hi and not (low_open and v == lo)]
+    if low_open:  # the open end itself: the smallest allowed value (5e-324 above 0)
+        points.append(math.nextafter(lo, math.inf))
     top = 1e12 if math.isinf(hi) else hi
     inner = []
     if top > 0:
@@ -286,8 +283,18 @@ def check_info(info: dict[str, Any]) -> None:
 
 def check_obs_table(obs: np.ndarray, info: dict[str, Any], sc: Any) -> None:
     """The observation is what the env docstring's table says (clipped to +-10)."""
-    h, r, a = sc.scales()
-    expected = [
+    h, r, a = (np.float64(x) for x in sc.scales())  # a zero scale gives inf/nan: skipped below
+    with np.errstate(all="ignore"):
+        expected = _obs_expected(info, h, r, a)
+    for k, value in enumerate(expected):
+        if value is None or not math.isfinite(value):
+            continue
+        want = np.float32(min(max(value, -10.0), 10.0))
+        assert obs[k] == pytest.approx(want, rel=1e-5, abs=1e-6), (k, obs[k], value)
+
+
+def _obs_expected(info: dict[str, Any], h: np.float64, r: np.float64, a: np.float64) -> list:
+    return [
         info["error"] / h,
         (info["yaw_rate"] - info["yaw_ref_dot"]) / r,
         info["yaw_ref"] / h,
@@ -297,11 +304,6 @@ def check_obs_table(obs: np.ndarray, info: dict[str, Any], sc: Any) -> None:
         info["rudder"] / info["rudder_max"],
         info["action"],
     ]
-    for k, value in enumerate(expected):
-        if value is None or not math.isfinite(value):
-            continue
-        want = np.float32(min(max(value, -10.0), 10.0))
-        assert obs[k] == pytest.approx(want, rel=1e-5, abs=1e-6), (k, obs[k], value)
 
 
 def run_episode(
@@ -321,7 +323,7 @@ def run_episode(
         check_obs(env, obs)
         check_info(info)
         assert isinstance(reward, float) and math.isfinite(reward)
-        assert low - REWARD_SLACK <= reward <= high, (reward, low, high)
+        assert low <= reward <= high, (reward, low, high)
         assert isinstance(terminated, bool) and isinstance(truncated, bool)
         # A blow-up ends as a termination with `crashed`, and only then.
         assert terminated == info["crashed"]
@@ -423,6 +425,19 @@ def test_randomized_draws_stay_in_their_tables(scenario, seed):
         assert low <= value <= high, (key, value, low, high)
 
 
+def test_rate_limited_rudder_stays_within_its_limit_regression():
+    """Found by test_vector_contract_and_determinism (thorough profile): without a servo, the
+    rate-limited rudder rounded one ulp past rudder_max and the reward fell to -5.6e-17, below
+    its bound s - c = 0 (fixed in dynamics.rudder_at)."""
+    env = make("frigate-turns", servo_time_constant=0.0, dt=10.0, substeps=1, horizon=20.0,
+               initial_yaw=-100.0)  # fmt: skip
+    env.reset(seed=0)
+    for action in (-0.5, 1.0):
+        _, reward, _, _, info = env.step(np.array([action], np.float32))
+        assert abs(info["rudder"]) <= info["rudder_max"]
+        assert reward >= 0.0
+
+
 # ---- properties: invalid input -------------------------------------------------------------
 @settings(max_examples=examples(1.0))
 @given(
@@ -436,6 +451,10 @@ def test_randomized_draws_stay_in_their_tables(scenario, seed):
         ),
         st.lists(_uniform(-1, 1), min_size=2, max_size=5),
         st.sampled_from(["left", "", "nan", None, {}, {"rudder": 0.1}, object(), 1j]),
+        st.sampled_from(["0.5", b"1", True, False, np.bool_(True)]),
+        st.sampled_from(
+            [np.array([True]), np.array(["0.1"]), np.array([1], object), np.array([1j])]
+        ),
     ),
     steps_before=st.integers(0, 5),
 )
@@ -628,7 +647,7 @@ def run_vector(venv, seed: int | None, actions: np.ndarray) -> list[tuple[Any, .
             if resetting[i]:  # NEXT_STEP autoreset: reset obs, reward 0, flags False
                 assert rewards[i] == 0.0 and not terminated[i] and not truncated[i]
                 continue
-            assert low - REWARD_SLACK <= rewards[i] <= high, (i, rewards[i], low, high)
+            assert low <= rewards[i] <= high, (i, rewards[i], low, high)
             assert bool(terminated[i]) == bool(info["crashed"][i])
             if terminated[i]:
                 assert not truncated[i] and rewards[i] == 0.0
