@@ -74,8 +74,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument(
         "--resume",
         action="store_true",
-        help="continue the run in --out from its last checkpoint to the same total "
-        "timesteps (model, SAC replay buffer, normalization stats, step count)",
+        help="continue the run in --out from its last checkpoint (model, SAC replay buffer, "
+        "normalization stats, step count) to the same total timesteps; with --timesteps, to "
+        "that new total (e.g. a curriculum stage with other --hp env_kwargs)",
     )
     p.add_argument(
         "--vec",
@@ -205,7 +206,12 @@ def main(argv: list[str] | None = None) -> int:
         state = json.loads(state_path.read_text())
         if (state["algo"], state["scenario"]) != (args.algo, args.scenario):
             raise ValueError(f"--resume: {out} holds a {state['algo']} run on {state['scenario']}")
-        total = int(state["total_timesteps"])
+        # The same total as the interrupted run, unless --timesteps extends it (a curriculum
+        # stage: resume with other env overrides and a larger total).
+        total = int(state["total_timesteps"]) if args.timesteps is None else total
+        if total < state["num_timesteps"]:
+            raise ValueError(f"--timesteps={total}: the run already has {state['num_timesteps']}")
+        state["total_timesteps"] = total
         if norm is not None:
             venv = VecNormalize.load(str(ckpt_dir / "last_vecnormalize.pkl"), venv)
         model = algo_cls[args.algo].load(
@@ -226,6 +232,15 @@ def main(argv: list[str] | None = None) -> int:
             **T.model_kwargs(config),
         )
 
+    # Each invocation is a stage (a resumed run may train on other env overrides).
+    stage = {
+        "from_step": int(model.num_timesteps),
+        "to_step": total,
+        "train_scenario": train_scenario,
+        "env_kwargs": env_kwargs,
+    }
+    state.setdefault("stages", []).append(stage)
+
     # 3. Callbacks: checkpoints and held-out evaluation (keeps best.*).
     meta = T.policy_metadata(args.algo, args.scenario, action_map, config, args.seed)
     meta.update(
@@ -234,6 +249,7 @@ def main(argv: list[str] | None = None) -> int:
         task_kwargs=task_kwargs,
         n_envs=n_envs,
         total_timesteps=total,
+        stages=state["stages"],
     )
     started = time.time()
     prior_wall = float(state.get("wall_time", 0.0))
@@ -252,6 +268,7 @@ def main(argv: list[str] | None = None) -> int:
         best_score=best if best is not None else float("-inf"),
         history=state.get("eval_history", []),
         verbose=1,
+        wall_clock=lambda: prior_wall + time.time() - started,
     )
     checkpoint.evaluator = evaluator
 

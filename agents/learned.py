@@ -23,7 +23,13 @@ import gymnasium as gym
 import numpy as np
 
 from .base import Agent
-from .training import MODELS_DIR, ActionMap, base_scenario, normalize_obs, scenario_constants
+from .training import (
+    MODELS_DIR,
+    ActionMap,
+    base_scenario,
+    policy_decision,
+    scenario_constants,
+)
 
 
 def shipped_policies(directory: Path = MODELS_DIR) -> dict[str, list[str]]:
@@ -80,7 +86,9 @@ def load_policy(path: str | Path, algo: str) -> tuple[Any, Any, ActionMap, dict[
         raise ValueError(f"learned policy file {zip_path} is corrupt: {exc}") from None
     obs_rms = None
     if meta.get("normalization"):
-        norm_path = zip_path.with_name(meta["normalization"])
+        # Found by stem (not by the name recorded at training time), so a shipped copy
+        # ``models/ALGO-SCENARIO.*`` of a run's ``best.*`` files loads as it is.
+        norm_path = stem.with_name(stem.name + ".vecnormalize.pkl")
         if not norm_path.exists():
             raise FileNotFoundError(f"normalization statistics {norm_path} do not exist")
         try:
@@ -103,6 +111,7 @@ class LearnedAgent(Agent):
         self.path = Path(path) if path is not None else policy_path(self.algo, env)
         self.model, self.obs_rms, self.action_map, self.metadata = load_policy(self.path, self.algo)
         self.dt, self.rudder_max = scenario_constants(env)
+        self.reset()
         space = self.model.observation_space
         if space.shape != env.observation_space.shape:
             raise ValueError(
@@ -110,12 +119,23 @@ class LearnedAgent(Agent):
                 f"the env's {env.observation_space.shape}"
             )
 
+    def reset(self) -> None:
+        """Start an episode: the next ``act`` takes a fresh policy decision."""
+        super().reset()
+        self._steps = 0
+        self._held: np.ndarray | None = None
+
     def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        """Policy action on the (normalized) observation, mapped to the standard action space."""
+        """Policy action on the (normalized) observation, mapped to the standard action space.
+
+        With ``repeat = k`` in the action map the policy decides every ``k``-th call and the
+        decision is held in between, as in training.
+        """
         obs = np.asarray(observation, dtype=np.float32)
-        x = normalize_obs(obs, self.obs_rms) if self.obs_rms is not None else obs
-        learner_action, _ = self.model.predict(x, deterministic=True)
-        return self.action_map.to_env(learner_action, obs, self.dt, self.rudder_max)
+        if self._held is None or self._steps % self.action_map.repeat == 0:
+            self._held = policy_decision(self.model, self.obs_rms, obs)
+        self._steps += 1
+        return self.action_map.to_env(self._held, obs, self.dt, self.rudder_max)
 
 
 class PPOAgent(LearnedAgent):

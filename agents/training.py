@@ -29,9 +29,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 import ship_course_env
-from ship_course_env._atomic import atomic_write_text, atomic_write_with
+from ship_course_env._atomic import atomic_write_bytes, atomic_write_text, atomic_write_with
 from ship_course_env.scenarios import RANDOM_SUFFIX, list_scenarios
 
 ALGOS = ("ppo", "sac")
@@ -54,6 +55,9 @@ class ActionMap:
     rudder and the full range at ``|a| = 1``; ``scale < 1`` shrinks the range).
     ``mode="rate"``: the learner commands a rudder rate ``a * rate`` (rad/s); the commanded angle
     is the previous command (``obs[7]``, the env's last action) plus ``a * rate * dt / rudder_max``.
+    ``repeat=k``: the learner decides every ``k`` env steps and its action is held in between (the
+    map is re-applied at every step, so a held rate keeps integrating); training sees one step of
+    ``k`` with the summed reward, the agent on the standard env holds the action itself.
     Only the observation and scenario constants are used: no model quantity from ``info``.
     """
 
@@ -61,6 +65,7 @@ class ActionMap:
     power: float = 1.0
     scale: float = 1.0
     rate: float = 1.0
+    repeat: int = 1
 
     def __post_init__(self) -> None:
         if self.mode not in ("angle", "rate"):
@@ -71,17 +76,23 @@ class ActionMap:
             raise ValueError(f"action map scale={self.scale!r}: allowed range is (0, 1]")
         if not (math.isfinite(self.rate) and self.rate > 0.0):
             raise ValueError(f"action map rate={self.rate!r}: must be a finite number > 0 (rad/s)")
+        if isinstance(self.repeat, bool) or self.repeat != int(self.repeat) or self.repeat < 1:
+            raise ValueError(f"action map repeat={self.repeat!r}: must be an integer >= 1")
 
     def to_env(
         self, action: np.ndarray, observation: np.ndarray, dt: float, rudder_max: float
     ) -> np.ndarray:
-        """The standard env action (float32, shape (1,)) for learner action ``action``."""
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
+        """The standard env action (float32, the shape of ``action``) for learner ``action``.
+
+        Works on one env (``action`` (1,), ``observation`` (8,)) and on a batch (``(n, 1)``,
+        ``(n, 8)``).
+        """
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         if self.mode == "angle":
             out = self.scale * np.sign(a) * np.abs(a) ** self.power
         else:
-            previous = float(observation[OBS_LAST_ACTION])
-            out = previous + a * self.rate * dt / rudder_max
+            previous = np.asarray(observation, dtype=np.float64)[..., OBS_LAST_ACTION]
+            out = previous.reshape(a.shape) + a * self.rate * dt / rudder_max
         return np.clip(out, -1.0, 1.0).astype(np.float32)
 
 
@@ -104,10 +115,11 @@ class LearnerAction(gym.Wrapper):
         power: float = 1.0,
         scale: float = 1.0,
         rate: float = 1.0,
+        repeat: int = 1,
     ) -> None:
         super().__init__(env)
         self.action_map = ActionMap(
-            mode=mode, power=float(power), scale=float(scale), rate=float(rate)
+            mode=mode, power=float(power), scale=float(scale), rate=float(rate), repeat=repeat
         )
         self._dt, self._rudder_max = scenario_constants(env)
         self._obs: np.ndarray | None = None
@@ -119,10 +131,41 @@ class LearnerAction(gym.Wrapper):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         assert self._obs is not None, "reset() before step()"
-        env_action = self.action_map.to_env(action, self._obs, self._dt, self._rudder_max)
-        obs, reward, terminated, truncated, info = self.env.step(env_action)
-        self._obs = obs
-        return obs, reward, terminated, truncated, info
+        total = 0.0
+        for _ in range(self.action_map.repeat):
+            env_action = self.action_map.to_env(action, self._obs, self._dt, self._rudder_max)
+            obs, reward, terminated, truncated, info = self.env.step(env_action)
+            self._obs = obs
+            total += float(reward)
+            if terminated or truncated:
+                break
+        return obs, total, terminated, truncated, info
+
+
+class VecLearnerAction(VecEnvWrapper):
+    """:class:`LearnerAction` for a whole SB3 ``VecEnv`` (the native batched env)."""
+
+    def __init__(self, venv: VecEnv, action_map: ActionMap) -> None:
+        super().__init__(venv)
+        if action_map.repeat != 1:
+            raise ValueError("action map repeat > 1 needs --vec dummy or subproc (not native)")
+        self.action_map = action_map
+        self._dt = float(venv.get_attr("dt", [0])[0])
+        self._rudder_max = float(venv.get_attr("scenario", [0])[0].rudder_max)
+        self._obs: np.ndarray | None = None
+
+    def reset(self) -> np.ndarray:
+        self._obs = self.venv.reset()
+        return self._obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        assert self._obs is not None, "reset() before step()"
+        self.venv.step_async(self.action_map.to_env(actions, self._obs, self._dt, self._rudder_max))
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._obs = obs  # after an auto-reset: the new episode's first observation
+        return obs, rewards, dones, infos
 
 
 # ---- configuration --------------------------------------------------------------------------
@@ -260,16 +303,14 @@ def make_vec_env(
     check_choice("vector env", vec, VEC_KINDS)
     if vec == "native":
         try:
-            from ship_course_env import vector_env  # noqa: F401
+            from ship_course_env.sb3 import make_sb3_vec_env
         except ImportError:
             raise ValueError(
-                "--vec native needs ship_course_env.vector_env (the batched vector env), which "
-                "is not available in this checkout yet; use --vec dummy or --vec subproc"
+                "--vec native needs ship_course_env.sb3 (the batched vector env's SB3 adapter), "
+                "which is not available in this checkout; use --vec dummy or --vec subproc"
             ) from None
-        raise ValueError(
-            "--vec native: ship_course_env.vector_env exists but has no SB3 adapter "
-            "here yet; use --vec dummy or --vec subproc"
-        )
+        native = make_sb3_vec_env(scenario, n_envs=n_envs, seed=seed, **env_kwargs)
+        return VecLearnerAction(native, ActionMap(**action))
     thunks = [env_factory(scenario, env_kwargs, action, seed + i) for i in range(n_envs)]
     if vec == "subproc" and n_envs > 1:
         return SubprocVecEnv(thunks)
@@ -277,15 +318,11 @@ def make_vec_env(
 
 
 # ---- evaluation -----------------------------------------------------------------------------
-def policy_step(
-    model: Any, obs_rms: Any, action_map: ActionMap, obs: np.ndarray, dt: float, rudder_max: float
-) -> np.ndarray:
-    """One deterministic policy decision on a raw observation, as a standard env action."""
-    x = obs
-    if obs_rms is not None:
-        x = normalize_obs(obs, obs_rms)
+def policy_decision(model: Any, obs_rms: Any, obs: np.ndarray) -> np.ndarray:
+    """The deterministic learner action for one raw observation (normalized if trained so)."""
+    x = normalize_obs(obs, obs_rms) if obs_rms is not None else obs
     learner_action, _ = model.predict(x, deterministic=True)
-    return action_map.to_env(learner_action, obs, dt, rudder_max)
+    return learner_action
 
 
 def normalize_obs(
@@ -303,8 +340,11 @@ def run_episode(
     dt, rudder_max = scenario_constants(env)
     obs, info = env.reset(seed=seed)
     total, steps, sq = 0.0, 0, 0.0
+    learner_action = None
     while True:
-        action = policy_step(model, obs_rms, action_map, obs, dt, rudder_max)
+        if steps % action_map.repeat == 0:
+            learner_action = policy_decision(model, obs_rms, obs)
+        action = action_map.to_env(learner_action, obs, dt, rudder_max)
         obs, reward, terminated, truncated, info = env.step(action)
         total += reward
         steps += 1
@@ -440,6 +480,9 @@ class ResumableCheckpoint(BaseCallback):
         self.evaluator: HeldOutEval | None = None
         self._last = 0
 
+    def _on_training_start(self) -> None:
+        self._last = self.num_timesteps  # a resumed run counts from its checkpoint
+
     def _on_step(self) -> bool:
         return True
 
@@ -490,8 +533,10 @@ class HeldOutEval(BaseCallback):
         best_score: float = -math.inf,
         history: list[dict[str, float]] | None = None,
         verbose: int = 0,
+        wall_clock: Callable[[], float] | None = None,
     ) -> None:
         super().__init__(verbose=verbose)
+        self.wall_clock = wall_clock or (lambda: float("nan"))
         self.out, self.every, self.scenario, self.n_random = (
             Path(out),
             int(every),
@@ -504,6 +549,9 @@ class HeldOutEval(BaseCallback):
         self.history: list[dict[str, float]] = history if history is not None else []
         self._last = 0
         self.last_metrics: dict[str, float] = {}
+
+    def _on_training_start(self) -> None:
+        self._last = self.num_timesteps  # a resumed run counts from its checkpoint
 
     def _on_step(self) -> bool:
         if self.num_timesteps - self._last >= self.every:
@@ -535,6 +583,7 @@ class HeldOutEval(BaseCallback):
             meta = dict(
                 self.metadata,
                 steps=int(self.num_timesteps),
+                wall_time_s=round(self.wall_clock(), 1),
                 eval=metrics,
                 selected="best held-out score (mean of canonical and randomized return)",
             )
@@ -556,3 +605,31 @@ def policy_metadata(
         "versions": package_versions(),
         "git_commit": git_commit(),
     }
+
+
+def ship_policy(
+    run_dir: str | Path, models_dir: str | Path = MODELS_DIR, notes: dict[str, Any] | None = None
+) -> Path:
+    """Copy a run's ``best.*`` policy to ``models_dir/ALGO-SCENARIO.*`` (what ``make_agent``
+    loads by default), adding the run's totals (steps, wall time, stages, evaluation history)
+    and ``notes`` to its metadata. Returns the shipped ``.zip`` path."""
+    run_dir, models_dir = Path(run_dir), Path(models_dir)
+    meta = json.loads((run_dir / "best.json").read_text())
+    run = json.loads((run_dir / "metadata.json").read_text())
+    stem = models_dir / f"{meta['algo']}-{meta['scenario']}"
+    if "wall_time_s" not in meta:  # runs from before best.json recorded it
+        meta["wall_time_s"] = run.get("wall_time_s")
+        meta["wall_time_note"] = "wall time of the whole run; the best was reached at 'steps'"
+    meta.update(
+        run_steps=run.get("steps"),
+        run_wall_time_s=run.get("wall_time_s"),
+        stages=run.get("stages", meta.get("stages")),
+        eval_history=run.get("eval_history"),
+        **(notes or {}),
+    )
+    atomic_write_bytes(stem.with_suffix(".zip"), (run_dir / "best.zip").read_bytes())
+    norm = run_dir / "best.vecnormalize.pkl"
+    if meta.get("normalization") and norm.exists():
+        atomic_write_bytes(stem.with_name(stem.name + ".vecnormalize.pkl"), norm.read_bytes())
+    atomic_write_text(stem.with_suffix(".json"), json.dumps(meta, indent=2, default=str) + "\n")
+    return stem.with_suffix(".zip")

@@ -19,9 +19,15 @@ default: &default
   env_wrapper:
     - agents.training.LearnerAction: {mode: angle, power: 1.0}
 
+# Paper case (see configs/ppo.yml): cubic action map for resolution near zero rudder. SAC's
+# initial policy has a pre-tanh std of about 1, which crashes the ship in a step or two; a low
+# entropy target (std about 0.005) and a small initial entropy coefficient let it settle on
+# small, precise actions instead of being pushed back to wide exploration.
 paper:
   <<: *default
-  n_timesteps: !!float 2e5
+  n_timesteps: !!float 3e5
+  ent_coef: 'auto_0.1'
+  target_entropy: -4.0
   env_kwargs:
     scenario: paper-random
   env_wrapper:

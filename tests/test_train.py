@@ -109,6 +109,25 @@ def test_resume_continues_the_step_count(tmp_path: Path, monkeypatch, capsys) ->
     model.load_replay_buffer(out / "checkpoints" / "last_replay_buffer.pkl")
     assert model.replay_buffer.size() == 300
 
+    # A curriculum stage: resume with a larger total and other training overrides.
+    stage = ["--timesteps", "400", "--hp", "env_kwargs={scenario: frigate-turns-random, speed: 7}"]
+    assert train.main([*argv, "--resume", *stage]) == 0
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["steps"] == 400
+    assert [s["to_step"] for s in meta["stages"]] == [300, 300, 400]
+    assert meta["stages"][-1]["env_kwargs"] == {"speed": 7, "horizon": 2}
+
+
+def test_native_vector_env_run(tmp_path: Path) -> None:
+    """--vec native trains through the batched env, with the config's action map applied."""
+    out = tmp_path / "run"
+    argv = [*PPO_TINY, "--vec", "native", "--n-envs", "4", "--timesteps", "256", "--out", str(out)]
+    argv[argv.index("--scenario") + 1] = "paper"
+    argv[argv.index("horizon=2")] = "horizon=0.05"
+    assert train.main(argv) == 0
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["steps"] >= 256 and meta["action_map"]["power"] == 3.0
+
 
 def test_resume_without_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no checkpoint"):
@@ -120,7 +139,6 @@ def test_resume_without_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     [
         (["--algo", "dqn", "--scenario", "paper"], "unknown algorithm 'dqn'"),
         (["--algo", "ppo", "--scenario", "atlantis"], "unknown scenario 'atlantis'"),
-        (["--algo", "ppo", "--scenario", "paper", "--vec", "native"], "vector_env"),
         (["--algo", "ppo", "--scenario", "paper", "--vec", "threads"], "unknown vector env"),
         (["--algo", "ppo", "--scenario", "paper", "--timesteps", "0"], "--timesteps=0"),
         (["--algo", "ppo", "--scenario", "paper", "--env", "dt=-1"], "dt=-1"),
@@ -209,3 +227,16 @@ def test_rl_zoo_smoke(tmp_path: Path) -> None:
     )
     assert r.returncode == 0, r.stderr[-2000:]
     assert list(tmp_path.glob("sac/ShipCourse-v0_*/ShipCourse-v0.zip"))
+
+
+def test_same_seed_same_policy(tmp_path: Path) -> None:
+    """On one machine with one torch thread, a seed fixes the whole run (see the README for how far
+    this carries across machines and through --resume)."""
+    from stable_baselines3 import PPO
+
+    params = []
+    for run in ("a", "b"):
+        out = tmp_path / run
+        assert train.main([*PPO_TINY, "--timesteps", "256", "--seed", "3", "--out", str(out)]) == 0
+        params.append(PPO.load(out / "final.zip").policy.state_dict())
+    assert all((params[0][k] == params[1][k]).all() for k in params[0])
