@@ -25,6 +25,10 @@ default: &default
 # A learner needs rudder resolution near zero (the needed angle spans 0.04 to 9 rad as phi0 spans
 # 2010 to 10): the cubic action map gives it, and the small initial std keeps exploration from
 # throwing the ship past the escape rate in one step.
+# The shipped models/ppo-paper policy: this block for 1.1M steps, then two curriculum stages on
+# the hardest dips (phi0 down to 10 in every episode):
+#   python train.py --algo ppo --scenario paper --resume --timesteps 2000000 \
+#       --hp "env_kwargs={scenario: paper-random, phi0_offset: 1.01}"   (then --timesteps 3000000)
 paper:
   <<: *default
   n_timesteps: !!float 2e6
@@ -36,9 +40,12 @@ paper:
 
 # Real ship: a turn shows in the heading after tens of seconds (1 s servo, 5 deg/s rate limit,
 # 27 s ship time constant), so a 100 s horizon (gamma 0.999 at dt = 0.1 s).
+# Shipped models/ppo-frigate-turns: --vec native with these 16 envs; best held-out at 1.2M.
 frigate-turns:
   <<: *default
-  n_timesteps: !!float 1e6
+  n_envs: 16
+  n_steps: 256
+  n_timesteps: !!float 1.2e6
   gamma: 0.999
   gae_lambda: 0.98
   env_kwargs:
