@@ -182,8 +182,12 @@ def main(argv: list[str] | None = None) -> int:
     ckpt_dir = out / "checkpoints"
     check_writable_dir(out)  # ValueError naming the folder
 
-    # 1. Training envs: the randomized scenario, through the config's action map.
-    action = T.wrapper_kwargs(config)
+    # 1. Training envs: the randomized scenario, through the config's action map (a resumed run
+    # keeps the map its model was trained with).
+    previous = {}
+    if args.resume and (ckpt_dir / "state.json").exists():
+        previous = json.loads((ckpt_dir / "state.json").read_text())
+    action = previous.get("action_map") or T.wrapper_kwargs(config)
     action_map = T.ActionMap(**action)
     set_random_seed(args.seed)
     venv = T.make_vec_env(train_scenario, n_envs, args.seed, args.vec, env_kwargs, action)
@@ -198,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         "total_timesteps": total,
         "wall_time": 0.0,
         "best_score": None,
+        "action_map": action,
     }
     if args.resume:
         state_path = ckpt_dir / "state.json"

@@ -41,7 +41,7 @@ paper:
 # Real ship: a turn shows in the heading after tens of seconds (1 s servo, 5 deg/s rate limit,
 # 27 s ship time constant), so a 100 s horizon (gamma 0.999 at dt = 0.1 s).
 # Shipped models/ppo-frigate-turns: --vec native with these 16 envs; best held-out at 1.2M.
-frigate-turns:
+frigate-turns: &frigate
   <<: *default
   n_envs: 16
   n_steps: 256
@@ -50,3 +50,9 @@ frigate-turns:
   gae_lambda: 0.98
   env_kwargs:
     scenario: frigate-turns-random
+
+# The same ship with waves, wind and sensor noise: the frigate-turns settings.
+frigate-waves:
+  <<: *frigate
+  env_kwargs:
+    scenario: frigate-waves-random
