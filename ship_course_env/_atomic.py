@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import signal
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -71,6 +72,38 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+_DEFERRED = {getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)}
+
+
+def _create_temp(folder: Path, prefix: str, suffix: str, into: list[tuple[int, Path]]) -> None:
+    """``mkstemp`` with Ctrl-C (and SIGTERM) held back until the new file is recorded in ``into``.
+
+    Without this, an interrupt landing between the file's creation and the caller learning its
+    name (a few microseconds, but a periodic results save right before a Ctrl-C hits it) leaves
+    a stray temporary file. Signals that arrive meanwhile are delivered right after, when the
+    caller's ``except`` can already remove the file.
+    """
+    mask = getattr(signal, "pthread_sigmask", None)
+    if mask is None:  # e.g. Windows: no signal masks, accept the tiny window
+        fd, name = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=folder)
+        into.append((fd, Path(name)))
+        return
+    old = mask(signal.SIG_BLOCK, _DEFERRED)
+    try:
+        fd, name = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=folder)
+        into.append((fd, Path(name)))
+    finally:
+        mask(signal.SIG_SETMASK, old)
+
+
+def _discard(created: list[tuple[int, Path]]) -> None:
+    # Only the file: its descriptor may already belong to a file object (closing it twice could
+    # close an unrelated, reused descriptor); an interrupted process exits soon anyway.
+    for _, tmp in created:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+
+
 @contextlib.contextmanager
 def atomic_open(
     path: str | os.PathLike[str], mode: str = "w", *, encoding: str | None = "utf-8"
@@ -87,9 +120,10 @@ def atomic_open(
         raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
     dest = Path(path)
     folder = dest.parent if str(dest.parent) else Path(".")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=folder)
-    tmp = Path(tmp_name)
+    created: list[tuple[int, Path]] = []
     try:
+        _create_temp(folder, f".{dest.name}.", ".tmp", created)
+        fd, tmp = created[0]
         if mode == "wb":
             f: IO[Any] = os.fdopen(fd, "wb")
         else:
@@ -105,8 +139,7 @@ def atomic_open(
         os.replace(tmp, dest)
     except BaseException:
         # BaseException too: a KeyboardInterrupt mid-write must not leave a stray temp file.
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+        _discard(created)
         raise
     _fsync_dir(folder)
 
@@ -146,10 +179,11 @@ def atomic_write_with(
     """
     dest = Path(path)
     folder = dest.parent if str(dest.parent) else Path(".")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=f".tmp{suffix}", dir=folder)
-    os.close(fd)
-    tmp = Path(tmp_name)
+    created: list[tuple[int, Path]] = []
     try:
+        _create_temp(folder, f".{dest.name}.", f".tmp{suffix}", created)
+        fd, tmp = created[0]
+        os.close(fd)
         writer(str(tmp))
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
@@ -158,7 +192,6 @@ def atomic_write_with(
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, dest)
     except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+        _discard(created)
         raise
     _fsync_dir(folder)

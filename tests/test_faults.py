@@ -25,6 +25,7 @@ import time
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ship_course_env import _atomic
@@ -221,6 +222,40 @@ def test_writer_killed_at_random_moments_never_leaves_a_partial_file(tmp_path):
         assert hashlib.sha256(doc["payload"].encode()).hexdigest() == doc["sha"]
         versions.add(doc["k"])
     assert len(versions) > 1, "every kill hit the same version: the writer did not run"
+
+
+INTERRUPTED_WRITER = textwrap.dedent(
+    """
+    import importlib.util, os, sys
+    spec = importlib.util.spec_from_file_location("_atomic", sys.argv[2])
+    atomic = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(atomic)
+    os.fsync = lambda fd: None  # small fast writes: creating the temp file is most of the time
+    print("ready", flush=True)
+    while True:
+        atomic.atomic_write_text(sys.argv[1], "x" * 10)
+    """
+)
+
+
+def test_ctrl_c_during_writes_never_leaves_a_temporary_file(tmp_path):
+    """SIGINT at random moments of a write loop: no stray ``.tmp`` file, ever. Before the signal
+    mask around ``mkstemp`` about 1 run in 20 left one (11 of 200 measured, fsync off)."""
+    rng = np.random.default_rng(0)
+    leftovers = []
+    for k in range(80):
+        folder = tmp_path / str(k)
+        folder.mkdir()
+        proc = subprocess.Popen(
+            [PYTHON, "-c", INTERRUPTED_WRITER, str(folder / "r.json"), _atomic.__file__],
+            cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+        )  # fmt: skip
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(rng.uniform(0.001, 0.02))
+        proc.send_signal(signal.SIGINT)
+        proc.wait()
+        leftovers += [p.name for p in folder.iterdir() if p.name != "r.json"]
+    assert not leftovers
 
 
 def test_failed_write_keeps_old_file_and_removes_temporary(tmp_path):
