@@ -51,6 +51,7 @@ from rich.progress import (
 )
 
 import agents as agent_registry
+from ship_course_env._atomic import atomic_write_text
 from ship_course_env.metrics import LIMIT_TOLERANCE, TRANSIENT_FRACTION
 from ship_course_env.scenarios import make_scenario
 
@@ -71,7 +72,7 @@ from .runner import (
 )
 
 #: Seconds between the periodic rewrites of the results files during a run.
-SAVE_INTERVAL = 10.0
+SAVE_INTERVAL = 5.0
 
 __all__ = [
     "DEFAULT_SEEDS_DETERMINISTIC",
@@ -146,6 +147,23 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Ignore SIGINT and SIGTERM inside the block (main thread only), then restore them."""
+    try:
+        previous = {
+            sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)
+        }
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _results(tasks: Sequence[EpisodeTask], workers: int) -> Iterator[dict[str, Any]]:
@@ -349,21 +367,27 @@ def run_evaluation(
                         last_save = time.perf_counter()
         except KeyboardInterrupt:
             interrupted = True
-    summary = save(final=True)
-    meta["wall_time"] = time.perf_counter() - start
-    skipped_list = list(skipped.values())
-    if out is not None:
-        model_based = {ep["agent"] for ep in episodes if ep.get("uses_model")}
-        md = report.markdown(summary, skipped_list, failed, meta["agent_descriptions"], model_based)
-        (out / "results.md").write_text(md, encoding="utf-8")
-        paths["md"] = out / "results.md"
-        if make_figures and not interrupted:
-            paths.update(
-                _figures(out, summary, trajectories, crashed, meta, agent_names, scenario_names)
+    # A second Ctrl-C (or a signal that reaches the process group twice) must not cut the last
+    # save short: the final files and the tables are written with the signals held off.
+    with _signals_held():
+        skipped_list = list(skipped.values())
+        summary = save(final=True)
+        meta["wall_time"] = time.perf_counter() - start
+        if out is not None:
+            model_based = {ep["agent"] for ep in episodes if ep.get("uses_model")}
+            md = report.markdown(
+                summary, skipped_list, failed, meta["agent_descriptions"], model_based
             )
-    report.print_tables(console, summary, skipped_list, failed)
-    if interrupted:
-        console.print(f"[yellow]interrupted[/]: {len(episodes)} of {len(tasks)} episodes kept")
+            atomic_write_text(out / "results.md", md)
+            paths["md"] = out / "results.md"
+        report.print_tables(console, summary, skipped_list, failed)
+        if interrupted:
+            console.print(f"[yellow]interrupted[/]: {len(episodes)} of {len(tasks)} episodes kept")
+    # Figures last and interruptible (Ctrl-C here leaves the complete results files).
+    if out is not None and make_figures and not interrupted:
+        paths.update(
+            _figures(out, summary, trajectories, crashed, meta, agent_names, scenario_names)
+        )
     if out is not None:
         console.print(escape(f"results in {out}/ ({meta['wall_time']:.1f} s)"))
     return EvaluationResult(meta, episodes, summary, skipped_list, failed, interrupted, paths)

@@ -191,6 +191,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        # Only outside the run's own handling (while starting up or drawing the figures): the
+        # results files, if any, are complete.
+        print(f"{parser.prog}: interrupted", file=sys.stderr)
+        return 130
     if result.interrupted:
         return 130
     return 1 if result.failed else 0
