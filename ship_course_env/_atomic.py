@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import signal
+import secrets
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -72,34 +72,33 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-_DEFERRED = {getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)}
+_O_CLOEXEC = getattr(os, "O_CLOEXEC", 0)
 
 
-def _create_temp(folder: Path, prefix: str, suffix: str, into: list[tuple[int, Path]]) -> None:
-    """``mkstemp`` with Ctrl-C (and SIGTERM) held back until the new file is recorded in ``into``.
+def _create_temp(folder: Path, prefix: str, suffix: str, into: list[Path]) -> int:
+    """Create a new temporary file in ``folder`` and return its descriptor, recording its name in
+    ``into`` *before* the file exists.
 
-    Without this, an interrupt landing between the file's creation and the caller learning its
-    name (a few microseconds, but a periodic results save right before a Ctrl-C hits it) leaves
-    a stray temporary file. Signals that arrive meanwhile are delivered right after, when the
-    caller's ``except`` can already remove the file.
+    ``tempfile.mkstemp`` creates the file and only then returns its name: a Ctrl-C landing in
+    between (a few microseconds, but a periodic results save right before a Ctrl-C hits it)
+    leaves a stray temporary file that no ``except`` can know about. Here the caller's cleanup
+    always knows the name. (Blocking signals does not help: in a process with threads, such as
+    one running a process pool, the signal is taken by another thread and still interrupts.)
     """
-    mask = getattr(signal, "pthread_sigmask", None)
-    if mask is None:  # e.g. Windows: no signal masks, accept the tiny window
-        fd, name = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=folder)
-        into.append((fd, Path(name)))
-        return
-    old = mask(signal.SIG_BLOCK, _DEFERRED)
-    try:
-        fd, name = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=folder)
-        into.append((fd, Path(name)))
-    finally:
-        mask(signal.SIG_SETMASK, old)
+    for _ in range(100):
+        path = folder / f"{prefix}{secrets.token_hex(6)}{suffix}"
+        into.append(path)
+        try:
+            return os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL | _O_CLOEXEC, 0o600)
+        except FileExistsError:
+            into.pop()  # someone else's file: never remove it
+    raise FileExistsError(f"no free temporary file name in {str(folder)!r}")
 
 
-def _discard(created: list[tuple[int, Path]]) -> None:
+def _discard(created: list[Path]) -> None:
     # Only the file: its descriptor may already belong to a file object (closing it twice could
     # close an unrelated, reused descriptor); an interrupted process exits soon anyway.
-    for _, tmp in created:
+    for tmp in created:
         with contextlib.suppress(OSError):
             tmp.unlink()
 
@@ -111,7 +110,8 @@ def atomic_open(
     """Open a temporary file next to ``path``; on a clean exit it replaces ``path`` atomically.
 
     ``mode`` is ``"w"`` (text) or ``"wb"`` (binary). If the body raises, ``path`` is untouched and
-    the temporary file is removed. Usage::
+    the temporary file is removed (a Ctrl-C landing exactly between entering the ``with`` and its
+    body can leave the temporary file: prefer the ``atomic_write_*`` functions). Usage::
 
         with atomic_open("results/summary.csv") as f:
             f.write(text)
@@ -120,10 +120,10 @@ def atomic_open(
         raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
     dest = Path(path)
     folder = dest.parent if str(dest.parent) else Path(".")
-    created: list[tuple[int, Path]] = []
+    created: list[Path] = []
     try:
-        _create_temp(folder, f".{dest.name}.", ".tmp", created)
-        fd, tmp = created[0]
+        fd = _create_temp(folder, f".{dest.name}.", ".tmp", created)
+        tmp = created[0]
         if mode == "wb":
             f: IO[Any] = os.fdopen(fd, "wb")
         else:
@@ -145,15 +145,17 @@ def atomic_open(
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically."""
-    with atomic_open(path, "wb") as f:
-        f.write(data)
+    """Write ``data`` to ``path`` atomically.
+
+    A plain function, not the ``atomic_open`` context manager: a Ctrl-C between a generator
+    context manager's ``__enter__`` and its body would skip its cleanup (a stray temp file).
+    """
+    atomic_write_with(path, lambda name: Path(name).write_bytes(data))
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str, *, encoding: str = "utf-8") -> None:
-    """Write ``text`` to ``path`` atomically."""
-    with atomic_open(path, "w", encoding=encoding) as f:
-        f.write(text)
+    """Write ``text`` to ``path`` atomically (no newline translation)."""
+    atomic_write_bytes(path, text.encode(encoding))
 
 
 def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, indent: int | None = 2) -> None:
@@ -179,10 +181,10 @@ def atomic_write_with(
     """
     dest = Path(path)
     folder = dest.parent if str(dest.parent) else Path(".")
-    created: list[tuple[int, Path]] = []
+    created: list[Path] = []
     try:
-        _create_temp(folder, f".{dest.name}.", f".tmp{suffix}", created)
-        fd, tmp = created[0]
+        fd = _create_temp(folder, f".{dest.name}.", f".tmp{suffix}", created)
+        tmp = created[0]
         os.close(fd)
         writer(str(tmp))
         with open(tmp, "rb+") as f:

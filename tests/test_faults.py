@@ -140,17 +140,17 @@ EPISODE_KEYS = ("agent", "scenario", "seed", "return", "rmse", "crashed", "t_end
 @pytest.mark.parametrize("workers", ["0", "2"])
 def test_evaluate_sigint_keeps_finished_episodes(workers, tmp_path):
     out = tmp_path / "results"
-    n_seeds = 400  # far more than can finish before the interrupt
+    n_seeds = 2000  # full 400 s episodes: minutes of work, the interrupt comes after ~10 s
     args = [
         "evaluate.py", "--agents", "zg", "pid", "--scenarios", "frigate-turns-random",
-        "--seeds", str(n_seeds), "--horizon", "100", "--workers", workers,
+        "--seeds", str(n_seeds), "--workers", workers,
         "--no-robustness", "--no-figures", "--no-progress", "--out", str(out),
     ]  # fmt: skip
     results = out / "results.json"
 
-    def some_saved() -> bool:
+    def some_saved() -> bool:  # a periodic save of an unfinished run
         doc = _read_json(results)
-        return doc is not None and len(doc["episodes"]) >= 1
+        return doc is not None and len(doc["episodes"]) >= 1 and not doc["meta"]["complete"]
 
     proc = _spawn(args, tmp_path / "eval.log")
     _wait_for(some_saved, proc, STARTUP_LIMIT, "a periodic save with finished episodes")
@@ -181,7 +181,8 @@ def test_evaluate_sigint_keeps_finished_episodes(workers, tmp_path):
     assert sorted((r["agent"], int(r["seed"])) for r in rows) == sorted(
         (e["agent"], e["seed"]) for e in episodes
     )
-    assert not [p for p in out.iterdir() if p.name.endswith(".tmp") or ".tmp" in p.suffixes]
+    leftovers = [p.name for p in out.iterdir() if ".tmp" in p.name]
+    assert not leftovers, (leftovers, log)
 
 
 # ---- atomic writes ------------------------------------------------------------------------------
@@ -239,8 +240,9 @@ INTERRUPTED_WRITER = textwrap.dedent(
 
 
 def test_ctrl_c_during_writes_never_leaves_a_temporary_file(tmp_path):
-    """SIGINT at random moments of a write loop: no stray ``.tmp`` file, ever. Before the signal
-    mask around ``mkstemp`` about 1 run in 20 left one (11 of 200 measured, fsync off)."""
+    """SIGINT at random moments of a write loop: no stray ``.tmp`` file, ever. With
+    ``tempfile.mkstemp`` (name known only after the file exists) about 1 run in 20 left one
+    (11 of 200 measured, fsync off)."""
     rng = np.random.default_rng(0)
     leftovers = []
     for k in range(80):
