@@ -358,3 +358,35 @@ def test_policy_and_checkpoint_files_are_written_atomically(tmp_path, monkeypatc
     with pytest.raises(OSError, match="simulated crash"):
         checkpoint.save()
     assert (_snapshot(tmp_path), _snapshot(tmp_path / "ckpt")) == before
+
+
+def test_every_evaluate_output_is_written_through_a_rename(tmp_path, monkeypatch):
+    """For each file an evaluation writes: a crash just before publishing that file leaves its
+    previous version intact (found results.md written in place; fixed by its owner)."""
+    from agents.evaluation.cli import main
+
+    out = tmp_path / "run"
+    argv = ["--agents", "zg", "pid", "--scenarios", "frigate-turns", "--horizon", "5",
+            "--workers", "0", "--no-robustness", "--no-progress", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    names = sorted(p.name for p in out.iterdir() if p.is_file())
+    assert {"results.json", "results.csv", "summary.csv", "results.md"} <= set(names)
+    real_replace = os.replace
+    in_place = []
+    for name in names:
+        before = (out / name).read_bytes()
+
+        def replace(src, dst, *args, _name=name, **kwargs):
+            if os.fspath(dst).endswith(_name):
+                raise OSError(f"simulated crash before renaming {_name}")
+            return real_replace(src, dst, *args, **kwargs)
+
+        monkeypatch.setattr(os, "replace", replace)
+        try:
+            main([*argv, "--horizon", "6"])  # other episodes: every file's content changes
+        except OSError:
+            pass
+        monkeypatch.setattr(os, "replace", real_replace)
+        if (out / name).read_bytes() != before:
+            in_place.append(name)
+    assert not in_place, f"written in place (not atomically): {in_place}"
