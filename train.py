@@ -141,6 +141,16 @@ def key_values(items: list[str], what: str) -> dict[str, Any]:
     return out
 
 
+def read_checkpoint_state(path: Path) -> dict:
+    """The checkpoint's step count and stages; a corrupt file is a ValueError naming it."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(
+            f"--resume: checkpoint file {path} is unreadable or corrupt: {exc}"
+        ) from None
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     # Cheap checks first, so that a typo is reported at once (torch takes seconds to import).
@@ -186,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     # keeps the map its model was trained with).
     previous = {}
     if args.resume and (ckpt_dir / "state.json").exists():
-        previous = json.loads((ckpt_dir / "state.json").read_text())
+        previous = read_checkpoint_state(ckpt_dir / "state.json")
     action = previous.get("action_map") or T.wrapper_kwargs(config)
     action_map = T.ActionMap(**action)
     set_random_seed(args.seed)
@@ -208,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         state_path = ckpt_dir / "state.json"
         if not state_path.exists():
             raise ValueError(f"--resume: no checkpoint in {ckpt_dir} (state.json missing)")
-        state = json.loads(state_path.read_text())
+        state = read_checkpoint_state(state_path)
         if (state["algo"], state["scenario"]) != (args.algo, args.scenario):
             raise ValueError(f"--resume: {out} holds a {state['algo']} run on {state['scenario']}")
         # The same total as the interrupted run, unless --timesteps extends it (a curriculum

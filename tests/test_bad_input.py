@@ -480,3 +480,25 @@ def test_unwritable_output_folder_train(tmp_path):
             train.main(["--algo", "ppo", "--scenario", "paper", "--timesteps", "64",
                         "--no-progress", "--out", str(folder)])  # fmt: skip
         assert str(folder) in str(err.value)
+
+
+def test_train_resume_with_a_corrupt_checkpoint_names_the_file(tmp_path):
+    import train
+
+    state = tmp_path / "run" / "checkpoints" / "state.json"
+    state.parent.mkdir(parents=True)
+    state.write_text("{bad")
+    with pytest.raises(ValueError) as err:
+        train.main(
+            [
+                "--algo",
+                "ppo",
+                "--scenario",
+                "frigate-turns",
+                "--resume",
+                "--no-progress",
+                "--out",
+                str(tmp_path / "run"),
+            ]
+        )
+    assert str(state) in str(err.value) and "corrupt" in str(err.value)
