@@ -132,16 +132,20 @@ def atomic_open(
             yield f
             f.flush()
             os.fsync(f.fileno())
-        # mkstemp creates 0600; give the result the permissions a normal open() would.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, dest)
+        _publish(tmp, dest)
     except BaseException:
         # BaseException too: a KeyboardInterrupt mid-write must not leave a stray temp file.
         _discard(created)
         raise
     _fsync_dir(folder)
+
+
+def _publish(tmp: Path, dest: Path) -> None:
+    """Give the synced temp file normal permissions (mkstemp makes 0600) and rename it into place."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, dest)
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
@@ -189,10 +193,7 @@ def atomic_write_with(
         writer(str(tmp))
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, dest)
+        _publish(tmp, dest)
     except BaseException:
         _discard(created)
         raise

@@ -386,6 +386,22 @@ class ShipBatch:
         self.noise = np.zeros((n, 4))
         self._noise_buffer = np.zeros((n, NOISE_CHUNK, 4))
         self._noise_next = np.full(n, NOISE_CHUNK, dtype=np.int64)
+        # The arrays both compiled kernels take, in their order (never reassigned: written in place).
+        self._kernel_arrays = (
+            self.params,
+            self.iparams,
+            self.noise,
+            self._noise_buffer,
+            self._noise_next,
+            self.wind,
+            self.wave_input,
+            self.last_action,
+            self.crashed,
+            self.crash_time,
+            self.measured,
+            self.obs,
+            self.info,
+        )
         self._any_noise = False
         self._all_active = np.ones(n, dtype=np.bool_)
         self.scenarios: list[Scenario | None] = [None] * n
@@ -431,19 +447,7 @@ class ShipBatch:
             self.t,
             self.steps,
             self.n_steps,
-            self.params,
-            self.iparams,
-            self.noise,
-            self._noise_buffer,
-            self._noise_next,
-            self.wind,
-            self.wave_input,
-            self.last_action,
-            self.crashed,
-            self.crash_time,
-            self.measured,
-            self.obs,
-            self.info,
+            *self._kernel_arrays,
         )
 
     def _set_parameters(self, i: int, scenario: Scenario) -> None:
@@ -526,19 +530,7 @@ class ShipBatch:
             self.state,
             self.t,
             self.steps,
-            self.params,
-            self.iparams,
-            self.noise,
-            self._noise_buffer,
-            self._noise_next,
-            self.wind,
-            self.wave_input,
-            self.last_action,
-            self.crashed,
-            self.crash_time,
-            self.measured,
-            self.obs,
-            self.info,
+            *self._kernel_arrays,
             self.dt,
             self.substeps,
             self.rate_mode,
