@@ -37,8 +37,7 @@ from ship_course_env.batch import INFO_FLOAT_KEYS, OBS_BOUND, OBS_SIZE
 from ship_course_env.scenarios import RANDOM_SUFFIX
 
 from .base import Agent, info_matrix
-from .laws import _b as zd_row_b
-from .laws import drift, floored
+from .laws import drift, floored, zd_b
 
 #: Learner name -> (algorithm, law kind).
 LEARNERS = {
@@ -71,13 +70,30 @@ def _gain(kind: int, a: float, gamma: float, gamma_min: float, gamma_max: float)
 
 
 @numba.njit(cache=True)
-def _commands(kind, gamma, gamma_min, gamma_max, authority, power, phi0_floor, action, info, out):
+def _base_b(row: np.ndarray, gamma: float, error_limit: float) -> float:
+    # ZD's b (eq. 12) with the heading error in its gamma^2 term clipped to +-error_limit
+    # (0: no limit). Within the limit the very same expression as ZD's runs (bit for bit); beyond
+    # it the measured heading is moved to the limit, which bounds the yaw-rate transient a large
+    # initial error commands (about gamma * error_limit / 2) and leaves the rate terms alone.
+    x1 = row[_YAW]
+    e = row[_REF] - x1
+    if error_limit > 0.0 and abs(e) > error_limit:
+        x1 = row[_REF] - math.copysign(error_limit, e)
+    return zd_b(
+        x1, row[_RATE], row[_PHI0], row[_PHI1], row[_PHI2], row[_REF], row[_REF1], row[_REF2], gamma
+    )
+
+
+@numba.njit(cache=True)
+def _commands(
+    kind, gamma, gamma_min, gamma_max, authority, power, phi0_floor, error_limit, action, info, out
+):
     # The rudder action (fraction of rudder_max, clipped to [-1, 1]) of every ship.
     for i in range(info.shape[0]):
         row = info[i]
         a = min(max(action[i], -1.0), 1.0)
         g = _gain(kind, a, gamma, gamma_min, gamma_max)
-        b = zd_row_b(row, g)
+        b = _base_b(row, g, error_limit)
         if kind == 0:
             b += authority * math.copysign(abs(a) ** power, a)
         frac = b / floored(row[_PHI0], phi0_floor) / row[_RUDDER_MAX]
@@ -93,13 +109,13 @@ def _symlog(x: float, scale: float) -> float:
 
 
 @numba.njit(cache=True)
-def _features(gamma, authority, error_scale, obs, info, integral, last, out):
+def _features(gamma, authority, error_scale, error_limit, obs, info, integral, last, out):
     for i in range(info.shape[0]):
         row = info[i]
         for k in range(OBS_SIZE):
             out[i, k] = obs[i, k]
         x2 = row[_RATE]
-        b = zd_row_b(row, gamma)
+        b = _base_b(row, gamma, error_limit)
         n = drift(x2, row[_PHI0], row[_PHI1], row[_PHI2])
         accel_scale = 1e-3 * authority
         out[i, OBS_SIZE] = _symlog(row[_YAW] - row[_REF], error_scale)
@@ -141,6 +157,8 @@ class ResidualLaw:
     gamma_max: float = 100.0
     error_scale: float = 1e-4  # x0 of the error features (rad): the reward's resolution
     phi0_floor: float = 1e-6  # ZD's degenerate-denominator rule
+    # > 0: the base law's heading error (its gamma^2 term) clipped to +-this (rad); 0: plain ZD
+    error_limit: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -155,6 +173,8 @@ class ResidualLaw:
             ("phi0_floor", 0.0, 1e3),
         ):
             _check(name, getattr(self, name), low, high)
+        if self.error_limit != 0.0:
+            _check("error_limit", self.error_limit, 0.0, 10.0)
         if self.power < 1.0:
             raise ValueError(f"residual law power={self.power!r}: allowed range is [1, 10]")
         if self.gamma_min > self.gamma_max:
@@ -192,6 +212,7 @@ class ResidualLaw:
             self.authority,
             self.power,
             self.phi0_floor,
+            self.error_limit,
             np.ascontiguousarray(action, dtype=np.float64).reshape(-1),
             info,
             out,
@@ -211,6 +232,7 @@ class ResidualLaw:
             self.gamma,
             self.authority,
             self.error_scale,
+            self.error_limit,
             np.ascontiguousarray(obs, dtype=np.float64),
             info,
             integral,
@@ -347,6 +369,29 @@ class ResidualAgent(Agent):
             self._last = self._held.copy()
         self._steps += 1
         self.law.commands(self._held, rows, self._out)
+        return self._shape(self._out.astype(np.float32))
+
+
+class ResidualBaseAgent(Agent):
+    """The base law of a :class:`ResidualLaw` alone (the policy's action held at 0): what a
+    residual policy starts from. Not registered (benchmarks/learners.py runs it as
+    ``base:gamma=200,error_limit=0.005``)."""
+
+    name = "base"
+    uses_model = True
+    supports_batch = True
+
+    def __init__(self, env: gym.Env, law: ResidualLaw) -> None:
+        super().__init__(env)
+        if self._rate_mode:
+            raise ValueError("the residual law commands rudder angles (use action_mode='angle')")
+        self.law = law
+        self._zero = np.zeros(self.num_envs)
+        self._out = np.zeros(self.num_envs)
+
+    def act(self, observation: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+        """The base law's rudder action: ``(1,)`` for a single env, ``(n, 1)`` batched."""
+        self.law.commands(self._zero, info_matrix(info, self.num_envs), self._out)
         return self._shape(self._out.astype(np.float32))
 
 

@@ -2,13 +2,16 @@
 
     python benchmarks/learners.py --scenario paper
     python benchmarks/learners.py --scenario frigate-turns --agents ppo-residual ppo pid zd
+    python benchmarks/learners.py --agents base:gamma=200,error_limit=0.005 zd:gamma=50
 
 For every agent spec: the canonical episode (RMSE, crash), then each axis of the robustness map
 alone, the drift error (phi1 and phi2 off by the same relative amount) and the phi0 error, at
 every level, on the canonical scenario (deterministic: one episode a level) and on ``--seeds``
 held-out seeds of ``NAME-random`` (crash rate per level). The margin of an axis is the largest
-level whose episodes all survive, on both signs. Episodes run as one batch per agent through the
-batched rollout (the benchmark's path). Prints a markdown table, writes JSON to ``--out``.
+level whose episodes all survive, on both signs. ``base:KEY=VALUE,...`` runs the residual
+learners' base law alone (``agents.residual.ResidualLaw`` fields, the action held at 0).
+Episodes run as one batch per agent through the batched rollout (the benchmark's path). Prints
+a markdown table, writes JSON to ``--out``.
 """
 
 from __future__ import annotations
@@ -23,7 +26,9 @@ import gymnasium as gym
 import numpy as np
 
 import ship_course_env  # noqa: F401  (registers ShipCourse-v0)
-from agents import make_agent
+from agents import make_agent, parse_agent_spec
+from agents.base import Agent
+from agents.residual import ResidualBaseAgent, ResidualLaw
 from ship_course_env.rollout import rollout_batch
 
 LEVELS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
@@ -51,11 +56,22 @@ def cases() -> list[tuple[str, float, tuple[float, float, float]]]:
     return out
 
 
+def build_agent(spec: str, env: gym.Env) -> Agent:
+    """``make_agent(spec, env)``, or for ``base:KEY=VALUE,...`` the residual learners' base law
+    alone (:class:`agents.residual.ResidualBaseAgent` of ``ResidualLaw(KEY=VALUE, ...)``)."""
+    name, params = parse_agent_spec(spec)
+    if name != "base":
+        return make_agent(spec, env)
+    agent = ResidualBaseAgent(env, ResidualLaw.from_dict(params))
+    agent.spec = spec
+    return agent
+
+
 def run_agent(spec: str, scenario: str, seeds: list[int]) -> list[dict]:
     """Every (case, seed) episode of one agent, as one batch."""
     table = [(c, s) for c in cases() for s in seeds]
     env = gym.make_vec("ShipCourse-v0", num_envs=len(table), scenario=scenario)
-    agent = make_agent(spec, env)
+    agent = build_agent(spec, env)
     per_env = [{"model_error": c[2]} for c, _ in table]
     start = time.perf_counter()
     trajectories = rollout_batch(env, agent, [s for _, s in table], per_env=per_env)
@@ -118,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     rows, raw = [], {}
     for spec in specs:
         try:
-            probe = make_agent(spec, gym.make("ShipCourse-v0", scenario=args.scenario))
+            probe = build_agent(spec, gym.make("ShipCourse-v0", scenario=args.scenario))
         except FileNotFoundError as exc:
             print(f"  {spec}: skipped ({exc})")
             continue

@@ -14,6 +14,7 @@ from agents import make_agent
 from agents.action_map import ActionMap
 from agents.base import info_matrix
 from agents.residual import LEARNERS, POLICY_OBS_SIZE, ResidualLaw
+from ship_course_env.batch import INFO_FLOAT_KEYS
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 
@@ -162,3 +163,50 @@ def test_ppo_evaluations_fall_between_rollouts_on_whole_rollouts(tmp_path):
         "eval_history"]]  # fmt: skip
     assert steps[:2] == [256, 512] and all(s % 128 == 0 for s in steps)
     assert len(set(steps)) == len(steps)
+
+
+def test_error_limit_is_zd_within_the_limit_and_zd_at_the_limit_beyond():
+    """Base law with a clipped heading error: bit for bit ZD while |e| <= limit; beyond it, ZD
+    evaluated as if the ship were at the limit (only the gamma^2 term changes)."""
+    law = ResidualLaw(gamma=200.0, error_limit=0.005)
+    env = gym.make("ShipCourse-v0", scenario="paper")
+    _, info = env.reset(seed=0)
+    rows = info_matrix(info, 1)
+    zd = ResidualLaw(gamma=200.0)
+    col = {k: i for i, k in enumerate(INFO_FLOAT_KEYS)}
+    ours, theirs = np.zeros(1), np.zeros(1)
+    for e in (0.0, 0.004, -0.005, 0.02, -0.3):
+        moved = rows.copy()
+        moved[0, col["yaw"]] = rows[0, col["yaw_ref"]] - e
+        law.commands(np.zeros(1), moved, ours)
+        at_limit = moved.copy()
+        at_limit[0, col["yaw"]] = rows[0, col["yaw_ref"]] - np.clip(e, -0.005, 0.005)
+        zd.commands(np.zeros(1), at_limit, theirs)
+        assert ours[0] == theirs[0]
+        if abs(e) <= 0.005:
+            zd.commands(np.zeros(1), moved, theirs)
+            assert ours[0] == theirs[0]
+        else:  # the clip changed the command by gamma^2 (|e| - limit) / phi0 of yaw acceleration
+            zd.commands(np.zeros(1), moved, theirs)
+            shift = 200.0**2 * (abs(e) - 0.005) / info["phi0"] / info["rudder_max"]
+            assert abs(ours[0] - theirs[0]) == pytest.approx(shift, rel=1e-6)  # unsaturated
+
+
+@pytest.mark.parametrize("bad", [-0.01, float("nan"), 11.0])
+def test_bad_error_limit_raises(bad):
+    with pytest.raises(ValueError, match="error_limit"):
+        ResidualLaw(error_limit=bad)
+
+
+def test_base_agent_is_the_zero_residual_and_zd_without_a_limit():
+    from agents.residual import ResidualBaseAgent
+
+    env = gym.make("ShipCourse-v0", scenario="paper")
+    base = ResidualBaseAgent(env, ResidualLaw(gamma=50.0))
+    zd = make_agent("zd:gamma=50", env)
+    zd.reset()
+    obs, info = env.reset(seed=3)
+    for _ in range(100):
+        a = zd.act(obs, info)
+        assert base.act(obs, info)[0] == a[0]
+        obs, _, _, _, info = env.step(a)
