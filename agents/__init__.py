@@ -2,7 +2,8 @@
 
 ``list_agents()`` returns the names; ``make_agent(spec, env, **params)`` builds one from an agent
 spec, a registered name with optional parameters: ``"zd"``, ``"zd:gamma=50"``,
-``"azg-comp:gamma=20,c=3"`` (:func:`parse_agent_spec`). The spec string is the agent's row name in
+``"azg-comp:gamma=20,c=3"`` (:func:`parse_agent_spec`), ``"zd:gains=tuned"`` (the gains tuned for
+the env's scenario family: :mod:`agents.tuned`). The spec string is the agent's row name in
 every benchmark output. Built for a ``ShipCourseVectorEnv`` the agent acts on the whole batch
 (see :mod:`agents.base`).
 """
@@ -16,6 +17,7 @@ from typing import Any
 import gymnasium as gym
 
 from .base import Agent
+from .tuned import resolve_gains
 
 _REGISTRY: dict[str, tuple[Callable[..., Agent], str]] = {}
 
@@ -97,8 +99,10 @@ def make_agent(spec: str, env: gym.Env | gym.vector.VectorEnv, **params: Any) ->
     if both:
         raise ValueError(f"agent spec {spec!r}: {', '.join(both)} also given as keyword")
     factory, _ = _REGISTRY[name]
+    # ``gains=tuned``: the gains tuned for the env's scenario family (agents/tuned.py).
+    kwargs = resolve_gains(name, env, {**spec_params, **params})
     try:
-        agent = factory(env, **spec_params, **params)
+        agent = factory(env, **kwargs)
     except TypeError as exc:  # an unknown keyword: say which agent and spec
         raise ValueError(f"agent spec {spec!r}: {exc}") from None
     agent.spec = spec.strip()

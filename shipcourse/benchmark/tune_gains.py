@@ -1,0 +1,158 @@
+"""Tune the scripted laws' gain per scenario family: what ``make_agent("zd:gains=tuned", env)`` uses.
+
+    python -m shipcourse.benchmark.tune_gains                      # every agent and family
+    python -m shipcourse.benchmark.tune_gains --agents zd --scenarios paper --seeds 5 --out x.json
+
+For each agent (``zd``: ``gamma``; ``pid``: ``wn``) and scenario family ``NAME``, every value of
+a log grid (1, 1.5, 2, 3, 5, 7 per decade, 0.01 to 1000) runs on ``--seeds`` tuning seeds of
+``NAME-random`` (``TUNE_SEED_BASE`` and up: never the benchmark's held-out seeds, 10 000 and up,
+nor training's). The chosen value has the highest mean return among those that crash on no seed;
+the benchmark's reward is the criterion, as for every other row. The file records the grid, the
+seeds and every value's mean return, crashes and RMSE, so the choice can be checked.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.progress import track
+from rich.table import Table
+
+from agents import make_agent
+from agents.tuned import TUNE_COMMAND, TUNED_GAINS_FILE
+from ship_course_env.rollout import rollout_batch
+from ship_course_env.vector_env import ShipCourseVectorEnv
+from shipcourse.util.atomic import atomic_write_json
+from shipcourse.util.cli import int_at_least
+
+#: The tuned parameter of each agent.
+TUNED_PARAMETER = {"zd": "gamma", "pid": "wn"}
+#: Families tuned by default (each has a ``-random`` variant to draw tuning episodes from).
+FAMILIES = ("paper", "frigate-turns", "frigate-waves", "mariner-slowdown")
+#: First tuning seed (benchmark evaluation: 10 000 and up; training selection: 1 000 003 and up).
+TUNE_SEED_BASE = 20_000
+DEFAULT_SEEDS = 10
+GRID = (*(float(f"{m * 10.0**e:.6g}") for e in range(-2, 3) for m in (1, 1.5, 2, 3, 5, 7)), 1000.0)
+
+
+def score_value(
+    agent: str, family: str, value: float, seeds: Sequence[int]
+) -> dict[str, float | int]:
+    """Mean return, crashes and mean RMSE of ``agent`` with its parameter at ``value``."""
+    env = ShipCourseVectorEnv(num_envs=len(seeds), scenario=f"{family}-random")
+    try:
+        law = make_agent(agent, env, **{TUNED_PARAMETER[agent]: value})
+        runs = rollout_batch(env, law, list(seeds))
+    finally:
+        env.close()
+    returns = [float(np.sum(run.reward)) for run in runs]
+    rmse = [float(run.metrics()["rmse"]) for run in runs]
+    return {
+        "value": value,
+        "mean_return": float(np.mean(returns)),
+        "crashes": int(sum(run.crashed for run in runs)),
+        "mean_rmse": float(np.mean(rmse)),
+    }
+
+
+def choose(scores: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The highest mean return among the values with the fewest crashes (none, where any value
+    survives every seed: a tuned baseline that crashes more is not tuned)."""
+    if not scores:
+        raise ValueError("no values to choose from: the grid is empty")
+    fewest = min(s["crashes"] for s in scores)
+    return max((s for s in scores if s["crashes"] == fewest), key=lambda s: s["mean_return"])
+
+
+def tune(
+    agents: Sequence[str], families: Sequence[str], n_seeds: int, grid: Sequence[float] = GRID
+) -> dict[str, Any]:
+    """The tuned-gains document (see the module docstring)."""
+    seeds = [TUNE_SEED_BASE + k for k in range(n_seeds)]
+    cells = [(a, f, v) for a in agents for f in families for v in grid]
+    scores: dict[str, dict[str, list[dict[str, Any]]]] = {
+        a: {f: [] for f in families} for a in agents
+    }
+    for agent, family, value in track(cells, description="tuning gains", transient=True):
+        scores[agent][family].append(score_value(agent, family, value, seeds))
+    chosen = {
+        a: {f: {TUNED_PARAMETER[a]: choose(scores[a][f])["value"]} for f in families}
+        for a in agents
+    }
+    return {
+        "command": TUNE_COMMAND,
+        "criterion": "fewest crashes, then highest mean return, over the tuning seeds of NAME-random",
+        "seeds": seeds,
+        "grid": list(grid),
+        "agents": chosen,
+        "scores": scores,
+    }
+
+
+def merge(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
+    """``new`` over ``old``, agent by agent and family by family (a partial rerun keeps the rest)."""
+    out = {**old, **{k: v for k, v in new.items() if k not in ("agents", "scores")}}
+    for key in ("agents", "scores"):
+        table = {a: dict(fams) for a, fams in old.get(key, {}).items()}
+        for agent, fams in new[key].items():
+            table.setdefault(agent, {}).update(fams)
+        out[key] = table
+    return out
+
+
+def summary_table(doc: dict[str, Any]) -> Table:
+    table = Table(title="tuned gains (mean over the tuning seeds)")
+    for col in ("agent", "family", "parameter", "value", "mean return", "mean RMSE"):
+        table.add_column(col)
+    for agent, fams in doc["agents"].items():
+        for family, gains in fams.items():
+            ((param, value),) = gains.items()
+            best = next(s for s in doc["scores"][agent][family] if s["value"] == value)
+            table.add_row(
+                agent,
+                family,
+                param,
+                f"{value:g}",
+                f"{best['mean_return']:.1f}",
+                f"{best['mean_rmse']:.3g}",
+            )
+    return table
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--agents", nargs="+", choices=sorted(TUNED_PARAMETER), default=["zd", "pid"]
+    )
+    parser.add_argument("--scenarios", nargs="+", choices=FAMILIES, default=list(FAMILIES))
+    parser.add_argument("--seeds", type=int_at_least(1), default=DEFAULT_SEEDS)
+    parser.add_argument("--grid", type=float, nargs="+", default=list(GRID), help="values to try")
+    parser.add_argument(
+        "--out", type=Path, default=TUNED_GAINS_FILE, help="the JSON file to update"
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    bad = [v for v in args.grid if not (np.isfinite(v) and v > 0.0)]
+    if bad:
+        raise SystemExit(f"--grid: {bad} not allowed: every value must be a finite number > 0")
+    doc = tune(args.agents, args.scenarios, args.seeds, args.grid)
+    old = json.loads(args.out.read_text()) if args.out.exists() else {}
+    doc = merge(old, doc)
+    atomic_write_json(args.out, doc, indent=1)
+    Console().print(summary_table(doc))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
