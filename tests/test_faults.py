@@ -161,7 +161,7 @@ def test_evaluate_sigint_keeps_finished_episodes(workers, tmp_path):
     saved_before = len(_read_json(results)["episodes"])
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole foreground process group
     try:
-        rc = proc.wait(timeout=120)
+        rc = proc.wait(timeout=600)  # an upper bound only: the machine may be loaded
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)

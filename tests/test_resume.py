@@ -4,11 +4,13 @@ A tiny run is killed right after a checkpoint (the save raises); ``--resume`` th
 A probe callback records, at the resumed run's start, the observation and return normalization
 statistics, the replay buffer's contents and the learning-rate schedule's position, and every
 step's actions; they are compared with the checkpoint's values and with an uninterrupted run
-of the same seed.
+of the same seed, which the resumed run must reproduce bit for bit (actions, final parameters,
+held-out evaluations), with the default vector env and the native one.
 """
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -31,7 +33,12 @@ RUNS = {
     "ppo": ["--algo", "ppo", *TINY, *COMMON, *PPO],
     "sac": ["--algo", "sac", *TINY, *COMMON, *SAC],
 }
-EVERY = {"ppo": "64", "sac": "60"}
+# Checkpoint periods (mid-episode; episodes are 20 steps): PPO after a rollout (64 steps of 2
+# envs), SAC after learning started, and SAC while it still acts at random (before
+# learning_starts: the action space's generator).
+EVERY = {"ppo": "64", "sac": "50", "sac-warmup": "30"}
+CASES = [("ppo", "dummy"), ("ppo", "native"), ("sac", "dummy"), ("sac", "native")]
+CASES += [("sac-warmup", "dummy")]
 
 
 class Interrupt(Exception):
@@ -41,8 +48,8 @@ class Interrupt(Exception):
 def _norm_state(model: Any) -> dict[str, np.ndarray]:
     vn = model.get_vec_normalize_env()
     return {
-        # the last raw observation (at a training start: the reset that SB3's learn() does)
-        "raw_obs": vn.get_original_obs().copy(),
+        "raw_obs": vn.get_original_obs().copy(),  # the last raw observation
+        "returns": vn.returns.copy(),  # the discounted returns that scale the rewards
         "obs_mean": vn.obs_rms.mean.copy(),
         "obs_var": vn.obs_rms.var.copy(),
         "obs_count": np.array(vn.obs_rms.count),
@@ -77,6 +84,10 @@ class Probe(BaseCallback):
         self.record["buffer"] = _buffer_state(self.model)
         self.record["progress"] = float(self.model._current_progress_remaining)
 
+    def _on_training_end(self) -> None:
+        params = self.model.policy.state_dict().values()
+        self.record["params"] = np.concatenate([p.detach().numpy().ravel() for p in params])
+
     def _on_step(self) -> bool:
         step = int(self.model.num_timesteps)
         self.record.setdefault("actions", {})[step] = np.array(self.locals["actions"]).copy()
@@ -92,20 +103,21 @@ def _train(argv: list[str], record: dict[str, Any] | None = None) -> None:
     assert main(argv, extra_callbacks=extra) == 0
 
 
-@pytest.fixture(scope="module", params=["ppo", "sac"])
+@pytest.fixture(scope="module", params=CASES, ids=["-".join(c) for c in CASES])
 def runs(request, tmp_path_factory) -> dict[str, Any]:
     """An uninterrupted run, an interrupted one (with its checkpoint's state) and its resume."""
-    algo = request.param
-    base = tmp_path_factory.mktemp(algo)
-    argv = [*RUNS[algo], "--seed", "3", "--checkpoint-every", EVERY[algo]]
+    case, vec = request.param
+    algo = case.split("-")[0]
+    base = tmp_path_factory.mktemp(f"{case}-{vec}")
+    argv = [*RUNS[algo], "--seed", "3", "--checkpoint-every", EVERY[case], "--vec", vec]
     whole: dict[str, Any] = {}
     _train([*argv, "--out", str(base / "whole")], whole)
 
     saved: dict[str, Any] = {}
     real_save = training_callbacks.ResumableCheckpoint.save
 
-    def save_then_die(self) -> None:
-        real_save(self)
+    def save_then_die(self, exact: bool = True) -> None:
+        real_save(self, exact)
         saved.update(
             step=int(self.model.num_timesteps),
             norm=_norm_state(self.model),
@@ -122,34 +134,24 @@ def runs(request, tmp_path_factory) -> dict[str, Any]:
         mp.undo()
     resumed: dict[str, Any] = {}
     _train([*argv, "--out", str(base / "cut"), "--resume"], resumed)
-    return {"algo": algo, "whole": whole, "saved": saved, "resumed": resumed}
+    meta = {k: json.loads((base / k / "metadata.json").read_text()) for k in ("whole", "cut")}
+    return {"algo": algo, "case": case, "whole": whole, "saved": saved, "resumed": resumed,
+            "meta": meta}  # fmt: skip
 
 
 def test_resume_starts_at_the_checkpoint(runs):
     assert 0 < runs["saved"]["step"] == runs["resumed"]["start_step"]
 
 
-def running_update(mean, var, count, batch):
-    """Chan et al.'s parallel update of a mean and variance by a batch (what VecNormalize does)."""
-    b_mean, b_var, b_count = batch.mean(axis=0), batch.var(axis=0), batch.shape[0]
-    delta, total = b_mean - mean, count + b_count
-    m2 = var * count + b_var * b_count + delta**2 * count * b_count / total
-    return mean + delta * b_count / total, m2 / total, total
-
-
 def test_resume_restores_the_normalization_statistics(runs):
-    """The resumed statistics are the checkpoint's, updated by the one reset observation per env
-    that SB3's ``learn`` makes at a (re)start: computed here from the checkpoint's values."""
+    """The resumed run starts with the checkpoint's statistics, last raw observation and running
+    returns: it continues the episodes instead of resetting the envs (a reset would add one
+    observation per env to the statistics and zero the returns)."""
     saved, resumed = runs["saved"]["norm"], runs["resumed"]["norm"]
     assert saved["obs_count"] > 10  # statistics were gathered before the kill
-    mean, var, count = running_update(
-        saved["obs_mean"], saved["obs_var"], float(saved["obs_count"]), resumed["raw_obs"]
-    )
-    assert float(resumed["obs_count"]) == count
-    np.testing.assert_allclose(resumed["obs_mean"], mean, rtol=1e-9, atol=1e-15)
-    np.testing.assert_allclose(resumed["obs_var"], var, rtol=1e-9, atol=1e-15)
-    for key in ("ret_mean", "ret_var", "ret_count"):  # a reset does not touch the return stats
-        np.testing.assert_array_equal(resumed[key], saved[key], err_msg=key)
+    assert np.any(saved["returns"] != 0)  # mid-episode: the running returns are not reset ones
+    for key, value in saved.items():
+        np.testing.assert_array_equal(resumed[key], value, err_msg=key)
 
 
 def test_resume_restores_the_replay_buffer(runs):
@@ -170,20 +172,21 @@ def test_resume_continues_the_learning_rate_schedule(runs):
     got = np.array([resumed[s] for s in steps])
     want = np.array([whole[s] for s in steps])
     total = int(RUNS[runs["algo"]][RUNS[runs["algo"]].index("--timesteps") + 1])
-    assert np.all(want <= 1e-3 * (1 - runs["saved"]["step"] / total))  # the schedule has moved
+    # The schedule has moved (SAC sets the rate at its updates: from learning_starts=40 on).
+    updated = want if runs["case"] != "sac-warmup" else want[np.array(steps) > 60]
+    assert updated.size and np.all(updated <= 1e-3 * (1 - runs["saved"]["step"] / total))
     np.testing.assert_allclose(got, want, rtol=1e-12)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="documented in docs/training.md: the envs are rebuilt and reseeded at a resume and "
-    "the generators are not checkpointed, so the run diverges from an uninterrupted one",
-)
 def test_resume_continues_the_random_generators(runs):
-    """The next actions after the resume equal the uninterrupted run's at the same steps."""
-    whole, resumed = runs["whole"]["actions"], runs["resumed"]["actions"]
-    first = runs["saved"]["step"] + 1
-    steps = [s for s in sorted(resumed) if s >= first][:5]
-    assert steps
+    """Every action after the resume equals the uninterrupted run's at the same step, and so do
+    the final parameters and the held-out evaluations (same steps, same scores)."""
+    whole, resumed = runs["whole"], runs["resumed"]
+    steps = sorted(resumed["actions"])
+    assert steps and steps == [s for s in sorted(whole["actions"]) if s > runs["saved"]["step"]]
     for s in steps:
-        np.testing.assert_array_equal(resumed[s], whole[s], err_msg=f"step {s}")
+        np.testing.assert_array_equal(resumed["actions"][s], whole["actions"][s], err_msg=f"{s}")
+    np.testing.assert_array_equal(resumed["params"], whole["params"])
+    history = [m["eval_history"] for m in runs["meta"].values()]
+    assert history[0] == history[1] and len(history[0]) >= 2
+    assert runs["meta"]["cut"]["final_eval"] == runs["meta"]["whole"]["final_eval"]

@@ -159,3 +159,35 @@ def test_model_error_limits_are_inclusive():
     for e in (-0.9000001, 0.9000001):
         with pytest.raises(ValueError, match="model_error"):
             gym.make("ShipCourse-v0", model_error=e)
+
+
+class _ActOnlyPD:
+    """A PD law with ``act`` only (no compiled ``run_compiled``), for single and vector envs."""
+
+    def reset(self) -> None:
+        self.stats: dict[str, float] = {}
+
+    def act(self, observation, info):
+        o = np.asarray(observation, dtype=np.float64)
+        return np.clip(-0.5 * o[..., :1] - 2.0 * o[..., 1:2], -1.0, 1.0).astype(np.float32)
+
+
+def test_batched_act_only_agent_on_a_noisy_ship_equals_single():
+    """rollout_batch's per-step path (an agent without a compiled law) on waves, wind and sensor
+    noise, past a refill of the 256-step noise chunk: each ship's episode is the single env's
+    (killed rollout_batch__mutmut_124, the step kernel called without the active mask)."""
+    import gymnasium as gym
+
+    from ship_course_env.rollout import rollout, rollout_batch
+    from ship_course_env.vector_env import ShipCourseVectorEnv
+
+    seeds, horizon = [7, 8, 9], 30.0
+    venv = ShipCourseVectorEnv(3, "frigate-waves-random", horizon=horizon)
+    batched = rollout_batch(venv, _ActOnlyPD(), seeds)
+    for seed, got in zip(seeds, batched, strict=True):
+        env = gym.make("ShipCourse-v0", scenario="frigate-waves-random", horizon=horizon)
+        want = rollout(env, _ActOnlyPD(), seed)
+        assert got.steps == want.steps == 300
+        np.testing.assert_array_equal(got.action, want.action)
+        np.testing.assert_array_equal(got.reward, want.reward)
+        np.testing.assert_array_equal(got.columns, want.columns)

@@ -14,14 +14,16 @@ from stable_baselines3.common.callbacks import BaseCallback
 from agents.action_map import ActionMap
 from shipcourse.util.atomic import atomic_write_text
 
+from . import run_state
 from .checkpoints import atomic_save, save_policy
 from .evaluation import eval_score, evaluate
 
 
 class ResumableCheckpoint(BaseCallback):
-    """Every ``every`` steps: model, SAC replay buffer, VecNormalize stats and a state JSON with the
-    step count (and wall time, best held-out score), so ``train.py --resume`` continues to the
-    same total."""
+    """Every ``every`` steps: model, SAC replay buffer, VecNormalize stats, the run state (random
+    generators, envs mid-episode: :mod:`.run_state`) and a state JSON with the step count (and
+    wall time, best held-out score), so ``train.py --resume`` continues to the same total, with
+    the same actions as an uninterrupted run."""
 
     def __init__(
         self,
@@ -35,6 +37,9 @@ class ResumableCheckpoint(BaseCallback):
         self.directory, self.every, self.state = Path(directory), int(every), state
         self.started, self.prior_wall = started, prior_wall
         self.evaluator: HeldOutEval | None = None
+        #: The training envs' description (vec kind, scenario, ...): a resume restores the run
+        #: state only into the same envs.
+        self.env_spec: dict[str, Any] | None = None
         self._last = 0
 
     def _on_training_start(self) -> None:
@@ -49,8 +54,11 @@ class ResumableCheckpoint(BaseCallback):
         if self.num_timesteps - self._last >= self.every:
             self.save()
 
-    def save(self) -> None:
-        """Write the checkpoint now (every file atomically, the state JSON last)."""
+    def save(self, exact: bool = True) -> None:
+        """Write the checkpoint now (every file atomically, the state JSON last).
+
+        ``exact=False`` (an interrupt, possibly mid-rollout or mid-update): no run state, so a
+        resume starts new episodes instead of continuing from a half-done step."""
         self._last = self.num_timesteps
         self.directory.mkdir(parents=True, exist_ok=True)
         model = self.model
@@ -60,6 +68,17 @@ class ResumableCheckpoint(BaseCallback):
         vecnorm = model.get_vec_normalize_env()
         if vecnorm is not None:
             atomic_save(vecnorm.save, self.directory / "last_vecnormalize.pkl")
+        run_file = self.directory / run_state.FILE
+        written = False
+        if exact:
+            meta = {"num_timesteps": int(self.num_timesteps), "env": self.env_spec}
+            try:
+                run_state.save(model, run_file, meta)
+                written = True
+            except run_state.NotCapturable:  # e.g. --vec subproc: a resume starts new episodes
+                pass
+        if not written:
+            run_file.unlink(missing_ok=True)  # an older one would not match this checkpoint
         state = dict(
             self.state,
             num_timesteps=int(self.num_timesteps),
@@ -70,6 +89,7 @@ class ResumableCheckpoint(BaseCallback):
             state.update(
                 best_score=best if math.isfinite(best) else None,
                 eval_history=self.evaluator.history,
+                last_eval_step=int(self.evaluator._last),
             )
         atomic_write_text(self.directory / "state.json", json.dumps(state, indent=2) + "\n")
 
@@ -92,8 +112,11 @@ class HeldOutEval(BaseCallback):
         verbose: int = 0,
         wall_clock: Callable[[], float] | None = None,
         rollout: int = 0,
+        last_step: int | None = None,
     ) -> None:
         super().__init__(verbose=verbose)
+        #: The step of the last evaluation of a resumed run (its schedule continues from there).
+        self.last_step = last_step
         #: Steps per rollout of an on-policy learner (0: off-policy, evaluate on the step).
         self.rollout = int(rollout)
         self.wall_clock = wall_clock or (lambda: float("nan"))
@@ -111,7 +134,9 @@ class HeldOutEval(BaseCallback):
         self.last_metrics: dict[str, float] = {}
 
     def _on_training_start(self) -> None:
-        self._last = self.num_timesteps  # a resumed run counts from its checkpoint
+        # A resumed run evaluates at the steps an uninterrupted one would (older checkpoints,
+        # without the last evaluation's step: counted from the checkpoint).
+        self._last = self.num_timesteps if self.last_step is None else self.last_step
 
     def _on_step(self) -> bool:
         if not self.rollout and self.num_timesteps - self._last >= self.every:

@@ -152,7 +152,13 @@ def read_checkpoint_state(path: Path) -> dict[str, Any]:
             )
     if state["num_timesteps"] < 0 or state["total_timesteps"] < 1:
         raise ValueError(f"--resume: checkpoint file {path} is corrupt: bad step counts")
-    for key, kind in (("action_map", dict), ("stages", list), ("eval_history", list)):
+    optional = (
+        ("action_map", dict),
+        ("stages", list),
+        ("eval_history", list),
+        ("last_eval_step", int),
+    )
+    for key, kind in optional:
         if state.get(key) is not None and not isinstance(state[key], kind):
             raise ValueError(
                 f"--resume: checkpoint file {path} is corrupt: {key} must be a {kind.__name__}"

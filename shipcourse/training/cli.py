@@ -44,7 +44,7 @@ EPILOG = """outputs in --out DIR:
   final.zip / final.json / ...                   the policy at the end of training
   metadata.json                                  run metadata and final evaluation metrics
   checkpoints/                                   last checkpoint (model, replay buffer, stats,
-                                                 step count) for --resume
+                                                 generators, envs, step count) for --resume
   tb/                                            TensorBoard logs (tensorboard --logdir DIR/tb)
 """
 
@@ -112,7 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--resume",
         action="store_true",
         help="continue the run in --out from its last checkpoint (model, SAC replay buffer, "
-        "normalization stats, step count) to the same total timesteps; with --timesteps, to "
+        "normalization stats, random generators, envs mid-episode, step count: the run then "
+        "continues as if uninterrupted) to the same total timesteps; with --timesteps, to "
         "that new total (e.g. a curriculum stage with other --hp env_kwargs)",
     )
     p.add_argument(
@@ -286,6 +287,7 @@ def build_or_restore(
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from . import run_state
     from .checkpoints import check_checkpoint_files, read_checkpoint_state
     from .config import model_kwargs, normalize_kwargs
 
@@ -339,12 +341,29 @@ def build_or_restore(
         )
         if (ckpt_dir / "last_replay_buffer.pkl").exists() and hasattr(model, "load_replay_buffer"):
             model.load_replay_buffer(str(ckpt_dir / "last_replay_buffer.pkl"))
+        # The generators and the envs mid-episode (pickle-free), so the run continues exactly.
+        continued = run_state.resume(model, ckpt_dir / run_state.FILE, env_spec(args, task, action))
     except Exception as exc:  # SB3 raises many kinds for a damaged or mismatched checkpoint
         raise ValueError(
             f"--resume: the checkpoint in {ckpt_dir} cannot be loaded: {one_line(exc)}"
         ) from None
-    print(f"resuming at step {model.num_timesteps} of {task.total}", flush=True)
+    print(f"resuming at step {model.num_timesteps} of {task.total}: {continued}", flush=True)
     return model, state
+
+
+def env_spec(args: argparse.Namespace, task: Task, action: dict[str, Any]) -> dict[str, Any]:
+    """What makes two runs' training envs the same (a checkpoint's run state fits only those)."""
+    from dataclasses import asdict
+
+    from agents.action_map import ActionMap
+
+    return {
+        "vec": args.vec,
+        "n_envs": task.n_envs,
+        "train_scenario": task.train_scenario,
+        "env_kwargs": task.env_kwargs,
+        "action_map": asdict(ActionMap(**action)),
+    }
 
 
 def make_callbacks(
@@ -357,6 +376,8 @@ def make_callbacks(
 ) -> tuple[Any, Any]:
     """The checkpoint callback (every ``--checkpoint-every`` steps) and the held-out evaluation
     (every ``--eval-every`` steps, keeping ``best.*``), linked so checkpoints carry its state."""
+    from dataclasses import asdict
+
     from .callbacks import HeldOutEval, ResumableCheckpoint
 
     prior_wall = float(state.get("wall_time", 0.0))
@@ -368,6 +389,7 @@ def make_callbacks(
         started,
         prior_wall,
     )
+    checkpoint.env_spec = env_spec(args, task, asdict(action_map))
     best = state.get("best_score")
     every = args.eval_every or max(total // 10, 1)
     rollout = 0
@@ -387,6 +409,7 @@ def make_callbacks(
         verbose=1,
         wall_clock=lambda: prior_wall + time.time() - started,
         rollout=rollout,
+        last_step=state.get("last_eval_step"),
     )
     checkpoint.evaluator = evaluator
     return checkpoint, evaluator
@@ -498,7 +521,7 @@ def train(
         with signals_held():
             # Mid-rollout: the steps taken so far count (SAC's buffer holds them all).
             checkpoint.num_timesteps = model.num_timesteps
-            checkpoint.save()
+            checkpoint.save(exact=False)
         why = str(exc) or "Ctrl-C"
         print(
             f"train.py: interrupted ({why}) at step {model.num_timesteps} of {total}; checkpoint "
