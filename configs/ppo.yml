@@ -57,6 +57,14 @@ frigate-waves: &waves
   env_kwargs:
     scenario: frigate-waves-random
 
+# Mariner: a 107 s time constant and a 2.3 deg/s rudder rate, about four times slower than the
+# frigate (27 s, 5 deg/s), so a 200 s horizon (gamma 0.9995 at dt = 0.1 s), two time constants.
+mariner-slowdown: &mariner
+  <<: *frigate
+  gamma: 0.9995
+  env_kwargs:
+    scenario: mariner-slowdown-random
+
 # RL Zoo looks a block up by env id (`--env ShipCourse-frigate-turns-v0`): each per-scenario id,
 # and the randomized variant's, gets its scenario's block; ShipCourse-v0 is the paper case.
 ShipCourse-v0: *paper
@@ -66,6 +74,8 @@ ShipCourse-frigate-turns-v0: *frigate
 ShipCourse-frigate-turns-random-v0: *frigate
 ShipCourse-frigate-waves-v0: *waves
 ShipCourse-frigate-waves-random-v0: *waves
+ShipCourse-mariner-slowdown-v0: *mariner
+ShipCourse-mariner-slowdown-random-v0: *mariner
 
 # The search space of `train.py --tune N` (Ray Tune; RL Zoo ignores this key): a key of the
 # scenario's block and its distribution, {loguniform|uniform|randint: [LOW, HIGH]} or
@@ -136,6 +146,25 @@ residual-frigate-waves:
 residual-mariner-slowdown:
   <<: *residual_ship
   residual_law: {kind: residual, gamma: 0.1, authority: 1.0e-4, power: 1.0, hold: 5,
+                 error_scale: 2.6e-5}
+  env_kwargs:
+    scenario: mariner-slowdown-random
+
+# Gain scheduling on the ships: the action picks ZD's gain on a log scale around the ship gain
+# (a = 0 is the residual base: 0.2 rad/s frigate, 0.1 Mariner), a factor 4 either way.
+gain-frigate-turns: &gain_ship
+  <<: *residual_ship
+  residual_law: {kind: gain, gamma: 0.2, gamma_min: 0.05, gamma_max: 0.8, hold: 5,
+                 error_scale: 3.5e-5}
+
+gain-frigate-waves:
+  <<: *gain_ship
+  env_kwargs:
+    scenario: frigate-waves-random
+
+gain-mariner-slowdown:
+  <<: *gain_ship
+  residual_law: {kind: gain, gamma: 0.1, gamma_min: 0.025, gamma_max: 0.4, hold: 5,
                  error_scale: 2.6e-5}
   env_kwargs:
     scenario: mariner-slowdown-random

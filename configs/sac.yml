@@ -45,11 +45,42 @@ frigate-turns: &frigate
 
 # RL Zoo looks a block up by env id (`--env ShipCourse-frigate-turns-v0`): each per-scenario id,
 # and the randomized variant's, gets its scenario's block; ShipCourse-v0 is the paper case.
+# Frigate with waves, wind and sensor noise, and the Mariner: the frigate-turns settings, but one
+# decision held for 5 steps (0.5 s; the residual learners' hold): at one gradient step per 4
+# decisions a run sees 5 times more of the ship per gradient step (plain SAC at one decision a
+# step ran at 49 steps/s on the loaded machine and spun the ship after 40k steps). gamma 0.995
+# per decision is the same 100 s horizon. Training reward with sigma 10 times the scenario's
+# (3.5e-4 rad): the tracking term then reaches zero at 200 deg instead of 20 deg, so a policy
+# that lets the ship swing away still sees a slope back (at 20 deg it saw only the flat survival
+# bonus and stayed at an RMSE of 1 rad). Selection uses the standard reward.
+frigate-waves: &waves
+  <<: *frigate
+  n_timesteps: !!float 4e4
+  gamma: 0.995
+  env_kwargs:
+    scenario: frigate-waves-random
+    reward_sigma: 3.5e-4
+  env_wrapper:
+    - agents.action_map.LearnerAction: {mode: angle, power: 1.0, repeat: 5}
+
+# Mariner: a 107 s time constant and a 2.3 deg/s rudder rate, about four times slower than the
+# frigate (27 s, 5 deg/s), so a 200 s horizon (gamma 0.9975 per 0.5 s decision).
+mariner-slowdown: &mariner
+  <<: *waves
+  gamma: 0.9975
+  env_kwargs:
+    scenario: mariner-slowdown-random
+    reward_sigma: 2.6e-4
+
 ShipCourse-v0: *paper
 ShipCourse-paper-v0: *paper
 ShipCourse-paper-random-v0: *paper
 ShipCourse-frigate-turns-v0: *frigate
 ShipCourse-frigate-turns-random-v0: *frigate
+ShipCourse-frigate-waves-v0: *waves
+ShipCourse-frigate-waves-random-v0: *waves
+ShipCourse-mariner-slowdown-v0: *mariner
+ShipCourse-mariner-slowdown-random-v0: *mariner
 
 # The search space of `train.py --tune N` (Ray Tune; RL Zoo ignores this key): a key of the
 # scenario's block and its distribution, {loguniform|uniform|randint: [LOW, HIGH]} or
@@ -87,3 +118,30 @@ residual-paper: &residual
              [both_corr, 0.3]]
   env_kwargs:
     scenario: paper-random
+
+# Ships: the residual law of configs/ppo.yml (residual-frigate-turns: ZD at 0.2 rad/s, or 0.1 on
+# the Mariner, decisions every 0.5 s), gamma 0.995 per decision (a 100 s horizon).
+residual-frigate-turns: &residual_ship
+  <<: *residual
+  n_timesteps: !!float 4e4
+  gamma: 0.995
+  learning_starts: 1000
+  eval_every: 8000
+  residual_law: {kind: residual, gamma: 0.2, authority: 3.0e-4, power: 1.0, hold: 5,
+                 error_scale: 3.5e-5}
+  randomization:
+    groups: [[none, 0.0], [phi0, 0.3], [drift, 0.3], [both, 0.2]]
+  env_kwargs:
+    scenario: frigate-turns-random
+
+residual-frigate-waves:
+  <<: *residual_ship
+  env_kwargs:
+    scenario: frigate-waves-random
+
+residual-mariner-slowdown:
+  <<: *residual_ship
+  residual_law: {kind: residual, gamma: 0.1, authority: 1.0e-4, power: 1.0, hold: 5,
+                 error_scale: 2.6e-5}
+  env_kwargs:
+    scenario: mariner-slowdown-random
