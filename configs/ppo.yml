@@ -59,11 +59,13 @@ frigate-waves: &waves
 
 # Mariner: a 107 s time constant and a 2.3 deg/s rudder rate, about four times slower than the
 # frigate (27 s, 5 deg/s), so a 200 s horizon (gamma 0.9995 at dt = 0.1 s), two time constants.
+# Training reward sigma 10 times the scenario's, as in configs/sac.yml (a slope out to 150 deg).
 mariner-slowdown: &mariner
   <<: *frigate
   gamma: 0.9995
   env_kwargs:
     scenario: mariner-slowdown-random
+    reward_sigma: 2.6e-4
 
 # RL Zoo looks a block up by env id (`--env ShipCourse-frigate-turns-v0`): each per-scenario id,
 # and the randomized variant's, gets its scenario's block; ShipCourse-v0 is the paper case.
