@@ -3,6 +3,7 @@
     python benchmarks/throughput.py            # everything (~3 min on 2 cores)
     python benchmarks/throughput.py --quick    # fewer steps, no PPO (a smoke run)
     python benchmarks/throughput.py --numba    # also the compiled kernel vs its pure-Python code
+    python benchmarks/throughput.py --ppo-only # only the PPO comparison (section 3)
 
 Prints steps per second and ratios for:
   1. the single env through ``gymnasium.make("ShipCourse-v0")`` vs ``gymnasium.make("Pendulum-v1")``;
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import os
 import platform
 import time
 from collections.abc import Callable
@@ -98,31 +100,43 @@ def vector_rate(env: gym.vector.VectorEnv, steps: int, repeats: int, scale: floa
 # ---- 3. PPO -----------------------------------------------------------------------------------
 PPO_KWARGS = {"n_steps": 512, "batch_size": 256, "n_epochs": 4, "seed": 0, "device": "cpu"}
 PPO_ENVS = 4
+SHIP_DUMMY = "PPO on ShipCourse-v0 (make_vec_env, DummyVecEnv)"
+PENDULUM = "PPO on Pendulum-v1 (make_vec_env, DummyVecEnv)"
+SHIP_NATIVE = "PPO on ShipCourse-v0 (native adapter)"
+SHIP_FRIGATE = "PPO on ShipCourse-v0 frigate-turns (make_vec_env)"
+SHIP_RANDOM = "PPO on ShipCourse-v0 paper-random (make_vec_env)"
 
 
-def ppo_fps(make_env: Callable[[], object], timesteps: int) -> float:
-    """PPO training steps/s of one fresh model on ``make_env()`` (after one warm-up update)."""
+def ppo_fps(make_env: Callable[[], object], timesteps: int) -> tuple[float, float]:
+    """PPO training steps per second of one fresh model on ``make_env()`` (after one warm-up
+    update): per wall-clock second and per CPU second of this process."""
     from stable_baselines3 import PPO
 
     model = PPO("MlpPolicy", make_env(), **PPO_KWARGS)
     model.learn(PPO_KWARGS["n_steps"] * PPO_ENVS)  # warm-up: first rollout and update
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     model.learn(timesteps, reset_num_timesteps=False)
-    return timesteps / (time.perf_counter() - start)
+    return (
+        timesteps / (time.perf_counter() - start),
+        timesteps / (time.process_time() - cpu),
+    )
 
 
 def ppo_rounds(
     configs: dict[str, Callable[[], object]], timesteps: int, rounds: int
-) -> dict[str, list[float]]:
-    """fps of every config, measured in interleaved rounds (each round runs all configs once).
+) -> dict[str, list[tuple[float, float]]]:
+    """(wall, CPU) fps of every config, measured in interleaved rounds (each round runs all
+    configs once).
 
     Training runs take seconds, long enough for the shared machine's load to change between
-    them; a ratio taken within a round compares runs made under similar load.
+    them; a ratio taken within a round compares runs made under similar load. The CPU rate
+    (one process, torch on one thread) is what an idle machine would give: other jobs take
+    wall time from this one but little of its CPU time.
     """
     import torch
 
     torch.set_num_threads(1)  # the same for all; avoids oversubscribing 2 shared cores
-    fps: dict[str, list[float]] = {name: [] for name in configs}
+    fps: dict[str, list[tuple[float, float]]] = {name: [] for name in configs}
     for _ in range(rounds):
         for name, make_env in configs.items():
             fps[name].append(ppo_fps(make_env, timesteps))
@@ -180,6 +194,7 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=3, help="timed blocks per rate (best kept)")
     p.add_argument("--numba", action="store_true", help="also time the kernel as pure Python")
     p.add_argument("--no-ppo", action="store_true", help="skip the PPO comparison")
+    p.add_argument("--ppo-only", action="store_true", help="only the PPO comparison")
     args = p.parse_args()
     q = 0.1 if args.quick else 1.0
     r = args.repeats
@@ -190,12 +205,29 @@ def main() -> None:
     )
     sc = ship_course_env.make_scenario("paper")
     print(f"ShipCourse-v0 default scenario: paper, dt = {sc.dt} s, {sc.substeps} RK4 substeps/step")
+    # The machine may be shared: the load says how far the absolute rates are from an idle one.
+    print("load average (1, 5, 15 min): " + ", ".join(f"{x:.2f}" for x in os.getloadavg()))
     rows: list[tuple[str, float, str]] = []
 
     def show(label: str, rate: float, note: str = "") -> None:
         rows.append((label, rate, note))
         print(f"  {label:<52s} {rate:>14,.0f} steps/s  {note}", flush=True)
 
+    if not args.ppo_only:
+        single_and_vector_sections(q, r, show)
+    if not (args.quick or args.no_ppo):
+        ppo_section(r, show)
+    if args.numba and not args.ppo_only:
+        print("\n4. numba: the step kernel compiled vs the same code as Python (.py_func)")
+        for n in (1, 256):
+            comp, py = numba_factor(n, int(20_000 * q / n) + 20, r)
+            show(f"ShipBatch.step compiled, N = {n}", comp)
+            show(f"ShipBatch.step as Python, N = {n}", py)
+            print(f"  N = {n}: compiled / Python = {comp / py:.0f}x")
+
+
+def single_and_vector_sections(q: float, r: int, show: Callable[..., None]) -> None:
+    """Sections 1 and 2: the single env and the vector envs against their anchors."""
     print("\n1. single env (gymnasium.make, with its default wrappers)")
     ship = single_env_rate(SHIP, int(100_000 * q), r, SHIP_ACTION_SCALE)
     pend = single_env_rate("Pendulum-v1", int(100_000 * q), r, 1.0)
@@ -229,56 +261,60 @@ def main() -> None:
             f"native / Sync = {nat / syn:.1f}x (goal >= 20x at 4096)"
         )
 
-    if not (args.quick or args.no_ppo):
-        from stable_baselines3.common.env_util import make_vec_env
 
-        from shipcourse.training.env import make_sb3_vec_env
+def ppo_section(r: int, show: Callable[..., None]) -> None:
+    """Section 3: SB3 PPO training fps on ShipCourse-v0 and Pendulum-v1, interleaved rounds."""
+    from stable_baselines3.common.env_util import make_vec_env
 
-        timesteps = 4 * PPO_KWARGS["n_steps"] * PPO_ENVS
-        rounds = max(3, r + 2)
-        print(
-            f"\n3. SB3 PPO training fps ({PPO_ENVS} envs, {PPO_KWARGS}, {timesteps} steps timed, "
-            f"torch 1 thread, {rounds} interleaved rounds: best fps, median of per-round ratios)"
+    from shipcourse.training.env import make_sb3_vec_env
+
+    timesteps = 4 * PPO_KWARGS["n_steps"] * PPO_ENVS
+    rounds = max(3, r + 2)
+    print(
+        f"\n3. SB3 PPO training fps ({PPO_ENVS} envs, {PPO_KWARGS}, {timesteps} steps timed, "
+        f"torch 1 thread, {rounds} interleaved rounds: best fps, median of per-round ratios)"
+    )
+    configs = {
+        SHIP_DUMMY: lambda: make_vec_env(SHIP, n_envs=PPO_ENVS, seed=0),
+        PENDULUM: lambda: make_vec_env("Pendulum-v1", n_envs=PPO_ENVS, seed=0),
+        SHIP_NATIVE: lambda: make_sb3_vec_env(n_envs=PPO_ENVS, seed=0),
+        SHIP_FRIGATE: lambda: make_vec_env(
+            SHIP, n_envs=PPO_ENVS, seed=0, env_kwargs={"scenario": "frigate-turns"}
+        ),
+        SHIP_RANDOM: lambda: make_vec_env(
+            SHIP, n_envs=PPO_ENVS, seed=0, env_kwargs={"scenario": "paper-random"}
+        ),
+    }
+    fps = ppo_rounds(configs, timesteps, rounds)
+    for name, values in fps.items():
+        wall = [w for w, _ in values]
+        cpu = [c for _, c in values]
+        show(
+            name,
+            max(cpu),
+            "per CPU s; per wall s, rounds: " + " ".join(f"{v:,.0f}" for v in wall),
         )
-        configs = {
-            "PPO on ShipCourse-v0 (make_vec_env, DummyVecEnv)": lambda: make_vec_env(
-                SHIP, n_envs=PPO_ENVS, seed=0
-            ),
-            "PPO on Pendulum-v1 (make_vec_env, DummyVecEnv)": lambda: make_vec_env(
-                "Pendulum-v1", n_envs=PPO_ENVS, seed=0
-            ),
-            "PPO on ShipCourse-v0 (native adapter)": lambda: make_sb3_vec_env(
-                n_envs=PPO_ENVS, seed=0
-            ),
-            "PPO on ShipCourse-v0 frigate-turns (make_vec_env)": lambda: make_vec_env(
-                SHIP, n_envs=PPO_ENVS, seed=0, env_kwargs={"scenario": "frigate-turns"}
-            ),
-        }
-        fps = ppo_rounds(configs, timesteps, rounds)
-        for name, values in fps.items():
-            show(name, max(values), "rounds: " + " ".join(f"{v:,.0f}" for v in values))
-        ship, pend, native, frigate = (np.array(v) for v in fps.values())
+    cpu = {name: np.array([c for _, c in v]) for name, v in fps.items()}
+    wall = {name: np.array([w for w, _ in v]) for name, v in fps.items()}
+
+    def ratio(key: str, label: str, goal: str) -> None:
+        c = cpu[key] / cpu[PENDULUM]
+        w = wall[key] / wall[PENDULUM]
         print(
-            f"  ratio ShipCourse / Pendulum = {np.median(ship / pend):.2f}x   (goal >= 0.9x; "
-            f"per round {' '.join(f'{x:.2f}' for x in ship / pend)})"
-        )
-        print(
-            f"  native adapter (train.py --vec native) / Pendulum = {np.median(native / pend):.2f}x"
-            f"   (goal >= 1.0x; per round {' '.join(f'{x:.2f}' for x in native / pend)})"
-        )
-        print(
-            f"  frigate-turns / Pendulum = {np.median(frigate / pend):.2f}x (an untrained policy "
-            "crashes the paper plant in ~1 step, so there every step is also an episode end and a "
-            "reset)"
+            f"  {label} / Pendulum = {np.median(c):.2f}x per CPU s{goal} (rounds "
+            f"{' '.join(f'{x:.2f}' for x in c)}); per wall s {np.median(w):.2f}x (rounds "
+            f"{' '.join(f'{x:.2f}' for x in w)})"
         )
 
-    if args.numba:
-        print("\n4. numba: the step kernel compiled vs the same code as Python (.py_func)")
-        for n in (1, 256):
-            comp, py = numba_factor(n, int(20_000 * q / n) + 20, r)
-            show(f"ShipBatch.step compiled, N = {n}", comp)
-            show(f"ShipBatch.step as Python, N = {n}", py)
-            print(f"  N = {n}: compiled / Python = {comp / py:.0f}x")
+    ratio(SHIP_DUMMY, "ShipCourse (make_vec_env)", ", goal >= 1.0x")
+    ratio(SHIP_NATIVE, "native adapter (train.py --vec native)", "")
+    ratio(SHIP_RANDOM, "paper-random (make_vec_env)", "")
+    ratio(SHIP_FRIGATE, "frigate-turns (make_vec_env)", "")
+    print(
+        "  (an untrained policy crashes the paper plant in ~1 step, so there nearly every step "
+        "is also an episode end and a reset; a paper-random reset also draws and validates a "
+        "new scenario; frigate-turns episodes do not end early)"
+    )
 
 
 if __name__ == "__main__":

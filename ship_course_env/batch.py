@@ -220,10 +220,15 @@ def _reset_row_kernel(
     wind0: float,
     n_steps0: int,
     first_noise: bool,
+    delay: int,
     state: np.ndarray,
     t: np.ndarray,
     steps: np.ndarray,
     n_steps: np.ndarray,
+    delay_steps: np.ndarray,
+    delay_pos: np.ndarray,
+    delay_line: np.ndarray,
+    applied: np.ndarray,
     params: np.ndarray,
     iparams: np.ndarray,
     noise: np.ndarray,
@@ -239,6 +244,10 @@ def _reset_row_kernel(
     info: np.ndarray,
 ) -> None:
     # Row ``i`` at the start of an episode (its parameters are already set), then ``measure``.
+    delay_steps[i] = delay
+    delay_pos[i] = 0
+    delay_line[i, :] = 0.0
+    applied[i] = 0.0
     s = state[i]
     s[:] = 0.0
     s[YAW], s[YAW_RATE], s[WAVE_POS], s[WAVE_VEL] = yaw, yaw_rate, wave_pos, wave_vel
@@ -481,19 +490,32 @@ class ShipBatch:
         self.applied = np.zeros(n)
         self._any_noise = False
         self._all_active = np.ones(n, dtype=np.bool_)
+        self._bind_step_arguments()
         self.scenarios: list[Scenario | None] = [None] * n
+        # Per row, what a reset takes from its scenario: initial yaw and yaw rate, steps per
+        # episode, delay steps, noise or not (cached with the parameter row, for the same
+        # scenario object).
+        self._starts: list[tuple[float, float, int, int, bool]] = [(0.0, 0.0, 1, 0, False)] * n
 
     # ---- episodes -------------------------------------------------------------------------
     def reset_row(self, i: int, scenario: Scenario, rng: np.random.Generator) -> None:
         """Start ship ``i`` on ``scenario`` (already sampled), drawing its initial disturbances."""
-        if scenario.dt != self.dt or scenario.substeps != self.substeps:
-            raise ValueError("every ship of a batch needs the same dt and substeps")
         # The parameter rows depend on the scenario only and steps never write them: a row
         # reset again with the same (frozen) scenario object keeps them (a fixed scenario's
         # reset then costs ~10 us instead of ~40 us; crashing learners reset very often).
         if self.scenarios[i] is not scenario:
+            if scenario.dt != self.dt or scenario.substeps != self.substeps:
+                raise ValueError("every ship of a batch needs the same dt and substeps")
             self._set_parameters(i, scenario)
-        has_noise = bool(self.iparams[i, I_HAS_NOISE])
+            self._starts[i] = (
+                scenario.initial_yaw,
+                scenario.initial_yaw_rate,
+                scenario.n_steps,
+                scenario.delay_steps,
+                bool(self.iparams[i, I_HAS_NOISE]),
+            )
+            self.scenarios[i] = scenario
+        yaw, yaw_rate, n_steps, k, has_noise = self._starts[i]
         # A batch keeps checking for noise once any ship had some (cheap; never wrong).
         self._any_noise = has_noise if self.n == 1 else (self._any_noise or has_noise)
         wave_pos = wave_vel = wind = 0.0
@@ -506,33 +528,24 @@ class ShipBatch:
             if scenario.wind_std > 0:
                 wind = scenario.wind_std * rng.standard_normal()
             self._refill(i, rng)
-        first_noise = has_noise
-        self.scenarios[i] = scenario
-        k = scenario.delay_steps
         if k > self._delay_line.shape[1]:
             wider = np.zeros((self.n, k))
             wider[:, : self._delay_line.shape[1]] = self._delay_line
             self._delay_line = wider
-        self.delay_steps[i] = k
-        self._delay_pos[i] = 0
-        self._delay_line[i] = 0.0
-        self.applied[i] = 0.0
-        # Clear the row's state, clocks and crash flags, take its first noise row and measure,
-        # in one compiled call (the same writes in Python cost ~3 us a reset).
+            self._bind_step_arguments()
+        # Clear the row's state, clocks, crash flags and command delay line, take its first
+        # noise row and measure, in one compiled call (the same writes in Python cost ~5 us).
         _reset_row_kernel(
             i,
-            scenario.initial_yaw,
-            scenario.initial_yaw_rate,
+            yaw,
+            yaw_rate,
             wave_pos,
             wave_vel,
             wind,
-            scenario.n_steps,
-            first_noise,
-            self.state,
-            self.t,
-            self.steps,
-            self.n_steps,
-            *self._kernel_arrays,
+            n_steps,
+            has_noise,
+            k,
+            *self._reset_args,
         )
 
     def _set_parameters(self, i: int, scenario: Scenario) -> None:
@@ -597,7 +610,7 @@ class ShipBatch:
             active = self._all_active
         if self._any_noise:
             self.refill(rngs, active)
-        step_kernel(action, active, *self.step_arguments())
+        step_kernel(action, active, *self._step_args)
 
     def refill(self, rngs: list[np.random.Generator], active: np.ndarray) -> None:
         """Refill the exhausted noise chunks of active ships from their generators.
@@ -633,7 +646,9 @@ class ShipBatch:
         new._kernel_arrays = tuple(getattr(new, name) for name in _KERNEL_ARRAY_NAMES)
         new._any_noise = self._any_noise
         new._all_active = np.ones(len(rows), dtype=np.bool_)
+        new._bind_step_arguments()
         new.scenarios = [self.scenarios[i] for i in rows]
+        new._starts = [self._starts[i] for i in rows]
         return new
 
     @property
@@ -643,7 +658,23 @@ class ShipBatch:
 
     def step_arguments(self) -> tuple[Any, ...]:
         """The arguments of :func:`step_kernel` after ``action`` and ``active``, in order."""
-        return (
+        return self._step_args
+
+    def _bind_step_arguments(self) -> None:
+        # Built once (and again when the delay line is widened): the arrays are written in
+        # place, never reassigned, so a step or reset needs no new tuple.
+        self._reset_args = (
+            self.state,
+            self.t,
+            self.steps,
+            self.n_steps,
+            self.delay_steps,
+            self._delay_pos,
+            self._delay_line,
+            self.applied,
+            *self._kernel_arrays,
+        )
+        self._step_args = (
             self.state,
             self.t,
             self.steps,

@@ -139,8 +139,11 @@ class StepInfo(dict):
 
     def __deepcopy__(self, memo: dict[int, Any]) -> StepInfo:
         out = StepInfo(self)
-        for key in self.keys() - _SCALAR_KEYS:
-            out[key] = _deep_copy(self[key], memo)
+        for key in self:
+            if key not in _SCALAR_KEYS:
+                value = self[key]
+                if type(value) not in _ATOMIC:  # atomic values are already in the copy
+                    out[key] = _deep_copy(value, memo)
         return out
 
 
@@ -162,7 +165,9 @@ def _deep_copy(value: Any, memo: dict[int, Any]) -> Any:
 
 def generator_state(rng: np.random.Generator | None) -> dict[str, Any] | None:
     """A copy of ``rng``'s state (None for no generator yet)."""
-    return None if rng is None else copy.deepcopy(rng.bit_generator.state)
+    # numpy's ``state`` getter builds a new dict (and new arrays) on every access, so it is
+    # already a copy (a deepcopy of it cost ~10 us on each reset).
+    return None if rng is None else rng.bit_generator.state
 
 
 def restore_generator(rng: np.random.Generator | None, state: dict[str, Any] | None) -> None:
@@ -180,16 +185,16 @@ def info_from_batch(batch: ShipBatch, i: int) -> dict[str, Any]:
     """
     values = batch.info[i].tolist()
     crashed = bool(batch.crashed[i])
-    info = StepInfo(zip(INFO_CONTRACT_KEYS, values))
-    info["crashed"] = crashed
-    info.update(zip(INFO_EXTRA_KEYS, values[N_CONTRACT:]))
-    info["step"] = int(batch.steps[i])
+    values.insert(N_CONTRACT, crashed)
+    values.append(int(batch.steps[i]))
+    info = StepInfo(zip(_INFO_KEYS, values))  # one pass: built twice on every crash and reset
     if crashed:
         info["crash_time"] = float(batch.crash_time[i])
     return info
 
 
-_SCALAR_KEYS = frozenset((*INFO_CONTRACT_KEYS, "crashed", *INFO_EXTRA_KEYS, "step", "crash_time"))
+_INFO_KEYS = (*INFO_CONTRACT_KEYS, "crashed", *INFO_EXTRA_KEYS, "step")
+_SCALAR_KEYS = frozenset((*_INFO_KEYS, "crash_time"))
 
 
 class ShipCourseEnv(gym.Env):
@@ -214,6 +219,7 @@ class ShipCourseEnv(gym.Env):
             1, self.dt, self.scenario.substeps, self.scenario.action_mode == "rate"
         )
         self._episode: Scenario | None = None
+        self._reset_cache: tuple[Scenario, int, StepInfo] | None = None
         self._done = True
         self._renderer = None
         self._history: list[tuple[float, float, float, float]] = []
@@ -234,24 +240,44 @@ class ShipCourseEnv(gym.Env):
         # Until this reset succeeds the env needs one; a failed reset (bad options) leaves the
         # generator as it was, so a retry with good options gives the episode it would have.
         self._done, self._episode = True, None
-        saved = self._np_random, self._np_random_seed, generator_state(self._np_random)
-        try:
+        scenario = self.scenario
+        if options or scenario.randomize or scenario.model_error_random:
+            saved = self._np_random, self._np_random_seed, generator_state(self._np_random)
+            try:
+                super().reset(seed=seed)
+                episode = episode_scenario(scenario, self.np_random, options)
+            except BaseException:
+                self._np_random, self._np_random_seed = saved[0], saved[1]
+                restore_generator(saved[0], saved[2])
+                raise
+        else:
+            # A fixed scenario without options is its own episode (``episode_scenario`` would
+            # return it unchanged, drawing nothing), so nothing can fail after the seeding and
+            # there is no state to save. Crashing learners reset this way almost every step.
             super().reset(seed=seed)
-            episode = episode_scenario(self.scenario, self.np_random, options)
-        except BaseException:
-            self._np_random, self._np_random_seed = saved[0], saved[1]
-            restore_generator(saved[0], saved[2])
-            raise
+            episode = scenario
         self._episode = episode
-        self._batch.reset_row(0, episode, self.np_random)
-        self._n_steps = episode.n_steps
+        batch = self._batch
+        batch.reset_row(0, episode, self.np_random)
+        cache = self._reset_cache
+        if cache is not None and cache[0] is episode:
+            self._n_steps = cache[1]
+            info = StepInfo(cache[2])
+        else:
+            self._n_steps = episode.n_steps
+            info = info_from_batch(batch, 0)
+            # Without noise, every episode of one scenario object starts from the same row
+            # (the compiled reset above still rewrites it), so its first info is kept: a copy
+            # is ~5x cheaper than building the dict again.
+            fixed = episode is scenario and not batch.any_noise
+            self._reset_cache = (episode, self._n_steps, info.copy()) if fixed else None
         self._done = False
-        self._history.clear()
-        info = info_from_batch(self._batch, 0)
-        self._record(info)
-        if self.render_mode == "human":
-            self.render()
-        return self._batch.obs[0].copy(), info
+        if self.render_mode is not None:
+            self._history.clear()
+            self._record(info)
+            if self.render_mode == "human":
+                self.render()
+        return batch.obs[0].copy(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._episode is None or self._done:
