@@ -6,7 +6,10 @@ correction, recomputed every control interval::
     mu = (b(gamma) + s sign(a) |a|^p) / phi0          (b of eq. 12 at the base gain gamma)
 
 ``a`` in [-1, 1] is the policy's output, decided every ``hold`` intervals and held in between;
-``s`` (rad/s^2) is its authority. With ``a = 0`` the command is exactly ZD's. ``ppo-gain`` is the
+``s`` (rad/s^2) is its authority. ``error_limit > 0`` clips the heading error in ``b``'s
+``gamma^2`` term to ``+-error_limit`` (it bounds the yaw-rate transient of a large initial error;
+within the limit ``b`` is ZD's). With ``a = 0`` the command is exactly the base law's (ZD's
+without a limit). ``ppo-gain`` is the
 interpretable variant: its action picks the base law's gain for the next ``hold`` intervals,
 ``gamma = gamma_min (gamma_max / gamma_min)^((a + 1) / 2)``, and the command is ZD's at that gain.
 

@@ -115,6 +115,7 @@ def summarize(spec: str, canonical: list[dict], randomized: list[dict], uses_mod
         "margin_phi0": margin(canonical, "phi0"),
         "random_nominal_crash_rate": float(np.mean([r["crashed"] for r in rnd_nominal])),
         "random_nominal_rmse_median": float(np.median([r["rmse"] for r in rnd_nominal])),
+        "random_nominal_rmse_mean": float(np.mean([r["rmse"] for r in rnd_nominal])),
         "random_margin_drift": margin(randomized, "drift"),
         "random_margin_phi0": margin(randomized, "phi0"),
         "random_crash_drift_10": crash_rate(randomized, "drift", 0.1),

@@ -109,10 +109,12 @@ residual-paper: &residual
   policy_kwargs: "dict(log_std_init=-2.0, net_arch=[64, 64])"
   eval_every: 40960
   n_selection: 8
-  # Base gain 50: ZD at 50 survives +-20 % drift and phi0 errors (at 5 it crashes at 3 %);
-  # authority 50 rad/s^2 covers the drift error at the start-up transient.
-  residual_law: {kind: residual, gamma: 50.0, authority: 50.0, power: 1.0, hold: 10,
-                 error_scale: 1.0e-4}
+  # Base: ZD at gain 200 with its heading error clipped to +-5 mrad (error_limit): the gain
+  # outruns the drift error up to +-50 % on the canonical episode, the clip bounds the start-up
+  # yaw-rate transient of paper-random's initial errors (about 0.5 rad/s) that made ZD at 50-200
+  # escape in the first 10-30 ms (docs/training.md). Authority 50 rad/s^2.
+  residual_law: {kind: residual, gamma: 200.0, authority: 50.0, power: 1.0, hold: 10,
+                 error_scale: 1.0e-4, error_limit: 0.005}
   randomization:
     groups: [[none, 0.0], [phi0, 0.5], [drift, 0.3], [drift_corr, 0.3], [both, 0.2],
              [both_corr, 0.3]]

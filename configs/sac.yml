@@ -97,7 +97,7 @@ search_space:
 # tracks: wide exploration only adds noise), gamma 0.98 per 10 ms decision.
 residual-paper: &residual
   n_envs: 2
-  n_timesteps: !!float 4e4
+  n_timesteps: !!float 1e4  # the shipped seed's best came at 10k (10k-20k tried on 3 seeds)
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
   buffer_size: 200000
@@ -109,10 +109,13 @@ residual-paper: &residual
   ent_coef: 'auto_0.01'
   target_entropy: -3.0
   policy_kwargs: "dict(net_arch=[64, 64])"
-  eval_every: 10000
+  eval_every: 5000
   n_selection: 8
-  residual_law: {kind: residual, gamma: 50.0, authority: 50.0, power: 1.0, hold: 10,
-                 error_scale: 1.0e-4}
+  # The clipped base of configs/ppo.yml (gain 200, error_limit 5 mrad) with authority 10 rad/s^2:
+  # SAC's deterministic action kept a bias of about 0.3, which at 50 rad/s^2 cost 3.6e-4 canonical
+  # RMSE (ZD at 200 alone: 1.35e-5).
+  residual_law: {kind: residual, gamma: 200.0, authority: 10.0, power: 1.0, hold: 10,
+                 error_scale: 1.0e-4, error_limit: 0.005}
   randomization:
     groups: [[none, 0.0], [phi0, 0.5], [drift, 0.3], [drift_corr, 0.3], [both, 0.2],
              [both_corr, 0.3]]
