@@ -492,10 +492,9 @@ class ShipBatch:
         self._all_active = np.ones(n, dtype=np.bool_)
         self._bind_step_arguments()
         self.scenarios: list[Scenario | None] = [None] * n
-        # Per row, what a reset takes from its scenario: initial yaw and yaw rate, steps per
-        # episode, delay steps, noise or not (cached with the parameter row, for the same
-        # scenario object).
-        self._starts: list[tuple[float, float, int, int, bool]] = [(0.0, 0.0, 1, 0, False)] * n
+        # Per row, what a reset takes from its scenario object: initial yaw and yaw rate, steps
+        # per episode, delay steps, noise or not.
+        self._starts: list[tuple[Any, ...]] = [(None,)] * n
 
     # ---- episodes -------------------------------------------------------------------------
     def reset_row(self, i: int, scenario: Scenario, rng: np.random.Generator) -> None:
@@ -507,15 +506,18 @@ class ShipBatch:
             if scenario.dt != self.dt or scenario.substeps != self.substeps:
                 raise ValueError("every ship of a batch needs the same dt and substeps")
             self._set_parameters(i, scenario)
-            self._starts[i] = (
+            self.scenarios[i] = scenario
+        starts = self._starts[i]
+        if starts[0] is not scenario:  # keyed on its own: a restored batch sets ``scenarios``
+            starts = self._starts[i] = (
+                scenario,
                 scenario.initial_yaw,
                 scenario.initial_yaw_rate,
                 scenario.n_steps,
                 scenario.delay_steps,
                 bool(self.iparams[i, I_HAS_NOISE]),
             )
-            self.scenarios[i] = scenario
-        yaw, yaw_rate, n_steps, k, has_noise = self._starts[i]
+        _, yaw, yaw_rate, n_steps, k, has_noise = starts
         # A batch keeps checking for noise once any ship had some (cheap; never wrong).
         self._any_noise = has_noise if self.n == 1 else (self._any_noise or has_noise)
         wave_pos = wave_vel = wind = 0.0
@@ -532,7 +534,9 @@ class ShipBatch:
             wider = np.zeros((self.n, k))
             wider[:, : self._delay_line.shape[1]] = self._delay_line
             self._delay_line = wider
-            self._bind_step_arguments()
+        bound = self._bound
+        if bound[0] is not self._kernel_arrays or bound[1] is not self._delay_line:
+            self._bind_step_arguments()  # widened above, or arrays replaced (a restored state)
         # Clear the row's state, clocks, crash flags and command delay line, take its first
         # noise row and measure, in one compiled call (the same writes in Python cost ~5 us).
         _reset_row_kernel(
@@ -610,6 +614,9 @@ class ShipBatch:
             active = self._all_active
         if self._any_noise:
             self.refill(rngs, active)
+        bound = self._bound
+        if bound[0] is not self._kernel_arrays or bound[1] is not self._delay_line:
+            self._bind_step_arguments()  # arrays were replaced (a restored run state)
         step_kernel(action, active, *self._step_args)
 
     def refill(self, rngs: list[np.random.Generator], active: np.ndarray) -> None:
@@ -658,11 +665,17 @@ class ShipBatch:
 
     def step_arguments(self) -> tuple[Any, ...]:
         """The arguments of :func:`step_kernel` after ``action`` and ``active``, in order."""
+        bound = self._bound
+        if bound[0] is not self._kernel_arrays or bound[1] is not self._delay_line:
+            self._bind_step_arguments()
         return self._step_args
 
     def _bind_step_arguments(self) -> None:
-        # Built once (and again when the delay line is widened): the arrays are written in
-        # place, never reassigned, so a step or reset needs no new tuple.
+        # Built once (and again when the delay line is widened or a restored run state replaced
+        # arrays, which also rebuilds ``_kernel_arrays``): the arrays are written in place, so a
+        # step or reset needs no new tuple. ``_bound`` holds what they were built from, checked
+        # by identity before each use.
+        self._bound = (self._kernel_arrays, self._delay_line)
         self._reset_args = (
             self.state,
             self.t,

@@ -289,8 +289,8 @@ class ShipCourseEnv(gym.Env):
         terminated = info["crashed"]
         truncated = info["step"] >= self._n_steps and not terminated
         self._done = terminated or truncated
-        if self.render_mode is not None:
-            self._record(info)
+        if self.render_mode is not None:  # make_vec_env makes envs with "rgb_array"
+            self._history.append((info["t"], info["yaw_true"], info["yaw_ref"], info["rudder"]))
             if self.render_mode == "human":
                 self.render()
         return batch.obs[0].copy(), info["reward"], terminated, truncated, info

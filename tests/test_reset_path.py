@@ -91,3 +91,28 @@ def test_generator_state_is_a_copy(bit_generator):
     assert repr(state) == snapshot
     restore_generator(rng, state)
     np.testing.assert_array_equal(rng.random(5), first)
+
+
+def test_a_restored_run_state_rebinds_the_cached_rows():
+    # A checkpoint's run state replaces arrays of the batch (the delay line when its width
+    # differs) and its scenarios: the bound kernel arguments and the cached start values must
+    # follow, mid-episode and in the fast-path resets after it.
+    pytest.importorskip("stable_baselines3")
+    from shipcourse.training import run_state as rs
+
+    a, b = (gym.make("ShipCourse-v0").unwrapped for _ in range(2))
+    a.reset(seed=1, options={"action_delay": 0.004})  # a's delay line is 4 wide, b's 1
+    b.reset(seed=2)
+    actions = 0.01 * np.cos(np.arange(40)).astype(np.float32).reshape(-1, 1)
+    for u in actions[:3]:
+        a.step(u)
+    rs._restore_ship_env(b, rs._ship_env_state(a))
+    assert b.batch._delay_line.shape == a.batch._delay_line.shape
+    for u in actions[3:]:
+        out_a, out_b = a.step(u), b.step(u)
+        np.testing.assert_array_equal(out_a[0], out_b[0])
+        assert out_a[1:] == out_b[1:]
+        if out_a[2] or out_a[3]:  # open loop, the paper plant crashes
+            break
+    assert_same(episode(b), episode(a))  # the next episodes too
+    assert_same(episode(b, scale=1.0), episode(a, scale=1.0))
