@@ -22,21 +22,45 @@ default: &default
     - agents.action_map.LearnerAction: {mode: angle, power: 1.0}
 
 # Paper case: open-loop unstable (10 ms time constant) with finite-time escape at dt = 1 ms.
-# The rudder a stabilizing policy needs spans 0.04 to 9 rad as phi0 spans 2010 to 10. The accel
-# action map divides by obs[5] (phi0 / max phi0, an observation entry): the action is a yaw
-# acceleration of up to 0.002 x max phi0 x rudder_max = 200 rad/s^2 at every phi0, so the same
-# action means the same thing at the dips. (The earlier cubic angle map took 3M steps and a
-# curriculum to survive the dips without tracking: RMSE 0.52 rad.) No normalization.
+# The accel action map divides by obs[5] (phi0 / max phi0, an observation entry): the action is
+# a yaw acceleration of up to 0.004 x max phi0 x rudder_max = 402 rad/s^2 at every phi0 (the
+# drift at the reference's peak rate 0.63 rad/s is 88 rad/s^2, at 1.22 rad/s, the fastest
+# held-out reference, 304). 32 native envs x 128 steps (the per-step overhead is shared by 32
+# ships), gamma 0.998 / GAE 0.99 (a 0.5 s horizon and 100-step traces: an action shows in the
+# heading after tens of ms, past GAE 0.95's 20-step trace at 1 ms), reward normalization, a
+# small initial std (exp(-2) x 402 = 54 rad/s^2 of noise). Stage 1 (this block, 500k steps)
+# starts every episode on the reference's rate (initial_yaw_rate 0.6283, reference scales 1):
+# from the default start (yaw rate 0) PPO settled on holding the yaw rate at 0 (RMSE 0.5-0.7,
+# "stand still", where no drift has to be cancelled). Stage 2 (to 850k, --resume) also fixes the
+# nominal phi0 level and offset: obs[5] is phi0 over the episode's own max phi0, so with a random
+# level/offset the same action means up to 2x different yaw accelerations and the learner cannot
+# cancel the drift exactly. Stage 3 (to 1.1M) draws the reference scales and the initial state
+# again (level and offset nominal): best at 971k, canonical RMSE 0.072 rad, but 2 of 10 held-out
+# random seeds crash at the start (not shipped; docs/training.md "Plain PPO and SAC on the paper
+# case (this round)"). The three stages:
+#   C="--algo ppo --scenario paper --vec native --eval-every 120000 --eval-episodes 2 --out runs/X"
+#   python train.py $C
+#   python train.py $C --resume --timesteps 850000 --hp 'env_kwargs={scenario: paper-random,
+#     ref_amplitude_scale: 1.0, ref_frequency_scale: 1.0, initial_yaw_rate: 0.6283,
+#     phi0_level: 1000.0, phi0_offset: 1.01}'
+#   python train.py $C --resume --timesteps 1100000 --hp 'env_kwargs={scenario: paper-random,
+#     phi0_level: 1000.0, phi0_offset: 1.01}'
 paper: &paper
   <<: *default
-  n_timesteps: !!float 1e6
-  n_steps: 512
-  normalize: false
-  policy_kwargs: "dict(log_std_init=-1.0, net_arch=[64, 64])"
+  n_envs: 32
+  n_timesteps: !!float 5e5
+  n_steps: 128
+  gamma: 0.998
+  gae_lambda: 0.99
+  normalize: "{'norm_obs': False, 'norm_reward': True}"
+  policy_kwargs: "dict(log_std_init=-2.0, net_arch=[64, 64])"
   env_kwargs:
     scenario: paper-random
+    ref_amplitude_scale: 1.0
+    ref_frequency_scale: 1.0
+    initial_yaw_rate: 0.6283
   env_wrapper:
-    - agents.action_map.LearnerAction: {mode: accel, scale: 0.002}
+    - agents.action_map.LearnerAction: {mode: accel, scale: 0.004}
 
 # Real ship: a turn shows in the heading after tens of seconds (1 s servo, 5 deg/s rate limit,
 # 27 s ship time constant), so a 100 s horizon (gamma 0.999 at dt = 0.1 s).

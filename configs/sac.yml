@@ -19,19 +19,35 @@ default: &default
   env_wrapper:
     - agents.action_map.LearnerAction: {mode: angle, power: 1.0}
 
-# Paper case (see configs/ppo.yml): cubic action map for resolution near zero rudder. SAC's
-# initial policy has a pre-tanh std of about 1, which crashes the ship in a step or two; a low
-# entropy target (std about 0.005) and a small initial entropy coefficient let it settle on
-# small, precise actions instead of being pushed back to wide exploration.
+# Paper case (see configs/ppo.yml): the accel action map (402 rad/s^2 at full action), each
+# decision held for 2 steps (2 ms against the 4.6 ms time constant of the drift's instability at
+# the reference's peak rate, 1/(100 + 300 x2^2) at 0.63 rad/s; a hand-written PD on the
+# observation tracks to 8e-4 rad with a hold of 2 or 4 ms): half the decisions, half the Q horizon. 4 DummyVecEnv envs
+# (the repeat needs them), one gradient step per 4 transitions, n-step returns (n_steps 8:
+# a 1-step TD target at 1-2 ms barely sees an action's effect on the heading), gamma 0.995 per
+# decision (0.4 s), a moderate entropy target (-2: a pre-tanh std near 0.03, about 13 rad/s^2).
+# Every episode starts on the reference's rate with the nominal reference scales (from yaw
+# rate 0 the learners settle on holding the rate at 0: configs/ppo.yml). docs/training.md
+# "Plain PPO and SAC on the paper case (this round)":
+#   python train.py --algo sac --scenario paper --eval-every 25000 --eval-episodes 2
 paper: &paper
   <<: *default
-  n_timesteps: !!float 3e5
+  n_envs: 4
+  n_timesteps: !!float 2e5
+  gamma: 0.995
+  n_steps: 8
+  train_freq: 1
+  gradient_steps: 1
+  learning_starts: 2000
   ent_coef: 'auto_0.1'
-  target_entropy: -4.0
+  target_entropy: -2.0
   env_kwargs:
     scenario: paper-random
+    ref_amplitude_scale: 1.0
+    ref_frequency_scale: 1.0
+    initial_yaw_rate: 0.6283
   env_wrapper:
-    - agents.action_map.LearnerAction: {mode: angle, power: 3.0}
+    - agents.action_map.LearnerAction: {mode: accel, scale: 0.004, repeat: 2}
 
 # Real ship: the rudder acts through a 1 s servo and a 5 deg/s rate limit on a ship with a 27 s
 # time constant, so a turn shows in the heading after tens of seconds: gamma 0.99 (a 10 s horizon

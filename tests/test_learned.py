@@ -87,9 +87,9 @@ def test_agent_applies_normalization_and_action_map(tiny_policy: Path) -> None:
     model, obs_rms, action_map, _ = load_policy(tiny_policy, "ppo")
     obs, _ = env.reset(seed=5)
     raw, _ = model.predict(normalize_obs(obs, obs_rms), deterministic=True)
-    expected = ActionMap(mode="accel", scale=0.002).to_env(raw, obs, 0.001, 50.0)
+    expected = ActionMap(mode="accel", scale=0.004).to_env(raw, obs, 0.001, 50.0)
     np.testing.assert_allclose(agent.act(obs, {}), expected, rtol=1e-6)
-    assert action_map == ActionMap(mode="accel", scale=0.002)  # the paper block's map
+    assert action_map == ActionMap(mode="accel", scale=0.004)  # the paper block's map
 
 
 @pytest.mark.parametrize(
