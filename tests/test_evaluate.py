@@ -228,6 +228,12 @@ def test_robustness_map(registered, tmp_path):
         assert "autopilot_cost" in e and e["autopilot_cost"] >= 0.0
     doc = json.loads((tmp_path / "results.json").read_text())
     assert {m["axis"] for m in doc["margins"]} >= {"phi0", "dt"}
+    # the map's description names its scenarios and seeds, the run its workers (killed
+    # run._map_meta__mutmut_28, run._meta__mutmut_63 and __mutmut_78)
+    assert doc["meta"]["robustness"]["scenarios"] == ["paper"]
+    assert set(doc["meta"]["robustness"]["axes"]) == {"paper"}
+    assert doc["meta"]["robustness"]["seeds_stochastic_cells"] == 2
+    assert doc["meta"]["workers"] == 0
     assert (tmp_path / "map_phi0.png").stat().st_size > 0
     assert "Robustness margins" in (tmp_path / "results.md").read_text()
 

@@ -5,6 +5,8 @@ Each test names the behaviour the surviving mutant broke without any other test 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -191,3 +193,37 @@ def test_batched_act_only_agent_on_a_noisy_ship_equals_single():
         np.testing.assert_array_equal(got.action, want.action)
         np.testing.assert_array_equal(got.reward, want.reward)
         np.testing.assert_array_equal(got.columns, want.columns)
+
+
+def test_a_run_with_the_floor_and_a_reference_agent_draws_the_performance_profile(tmp_path):
+    """The profile figure is drawn exactly when the aggregates have scores: with the floor agent
+    ('zero') and a reference agent (killed run._figures__mutmut_44, the profile key misspelt)."""
+    from shipcourse.benchmark.run import run_evaluation
+
+    kwargs = {"env_kwargs": {"horizon": 1.0}, "workers": 0, "progress": False}
+    res = run_evaluation(["zero", "zd"], ["paper"], 1, out_dir=tmp_path / "a", **kwargs)
+    assert (tmp_path / "a" / "profile.png").stat().st_size > 0
+    # the result names every file it wrote (killed _Run.finish__mutmut_49: no results.md path)
+    assert res.paths["md"] == tmp_path / "a" / "results.md"
+    assert all(Path(p).is_file() for p in res.paths.values())
+    run_evaluation(["zd"], ["paper"], 1, out_dir=tmp_path / "b", **kwargs)
+    assert (tmp_path / "b" / "summary.png").exists()
+    assert not (tmp_path / "b" / "profile.png").exists()  # no floor agent: no scores
+
+
+def test_nominal_copies_put_the_main_episode_on_every_map_axis():
+    """The main episode of a map scenario is the level-0 cell of each axis, and on the paper
+    case also the cell of its own dt (killed nominal_copies__mutmut_20 and __mutmut_42)."""
+    from shipcourse.benchmark.plan import AXES
+    from shipcourse.benchmark.run import nominal_copies
+
+    eps = [
+        {"sweep": "main", "scenario": s, "perturbation": {"dt": dt}, "return": r}
+        for s, dt, r in (("paper", 0.001, 1.0), ("frigate-turns", 0.1, 2.0), ("mariner", 0.1, 3))
+    ]
+    eps.append({"sweep": "robustness", "scenario": "paper", "perturbation": {"dt": 0.01}})
+    out = nominal_copies(eps, ["paper", "frigate-turns"])
+    cells = [(c["scenario"], c["axis"], c["level"], c["sweep"], c["return"]) for c in out]
+    want = [("paper", a, 0.001 if a == "dt" else 0.0, "robustness", 1.0) for a in AXES]
+    want += [("frigate-turns", a, 0.0, "robustness", 2.0) for a in AXES if a != "dt"]
+    assert cells == want
