@@ -36,8 +36,8 @@ default: &default
 # level/offset the same action means up to 2x different yaw accelerations and the learner cannot
 # cancel the drift exactly. Stage 3 (to 1.1M) draws the reference scales and the initial state
 # again (level and offset nominal): best at 971k, canonical RMSE 0.072 rad, but 2 of 10 held-out
-# random seeds crash at the start (not shipped; docs/training.md "Plain PPO and SAC on the paper
-# case (this round)"). The three stages:
+# random seeds crash at the start (shipped by the integrator's decision; docs/training.md
+# "Plain PPO and SAC on the paper case (this round)"). The three stages:
 #   C="--algo ppo --scenario paper --vec native --eval-every 120000 --eval-episodes 2 --out runs/X"
 #   python train.py $C
 #   python train.py $C --resume --timesteps 850000 --hp 'env_kwargs={scenario: paper-random,
