@@ -117,6 +117,12 @@ def test_resume_continues_the_step_count(tmp_path: Path, monkeypatch, capsys) ->
     assert [s["to_step"] for s in meta["stages"]] == [300, 300, 400]
     assert meta["stages"][-1]["env_kwargs"] == {"speed": 7, "horizon": 2}
 
+    # Resuming a run that is already at its total finishes it (final policy and metadata)
+    # instead of failing on callbacks that learn() never bound.
+    (out / "metadata.json").unlink()
+    assert train.main([*argv, "--resume", *stage]) == 0
+    assert json.loads((out / "metadata.json").read_text())["steps"] == 400
+
 
 def test_native_vector_env_run(tmp_path: Path) -> None:
     """--vec native trains through the batched env, with the config's action map applied."""

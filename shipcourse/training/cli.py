@@ -504,6 +504,15 @@ def train(
     # 4. Train to the total (a resumed run counts the steps it already has). Ctrl-C and
     # SIGTERM end training with a checkpoint, so --resume continues from there.
     remaining = total - model.num_timesteps
+    if remaining <= 0:
+        # Already at the total (--resume of a run stopped right at it): nothing to learn, but
+        # the final checkpoint and evaluation still need the callbacks bound to the model, and
+        # a logger, which learn() would have set up (its records go nowhere: nothing trained).
+        from stable_baselines3.common.logger import Logger
+
+        model.set_logger(Logger(folder=None, output_formats=[]))
+        checkpoint.init_callback(model)
+        evaluator.init_callback(model)
     try:
         if remaining > 0:
             model.learn(
