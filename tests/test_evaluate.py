@@ -12,6 +12,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from rich.console import Console
 
 import agents
 from agents.base import Agent
@@ -288,6 +289,7 @@ def test_policy_option_runs_a_plain_sb3_zip(tmp_path):
 
 def test_interrupt_keeps_finished_episodes(registered, tmp_path):
     # Two batches of two episodes: the first finishes, the second is interrupted at its start.
+    console = Console(record=True, width=160)
     res = run_evaluation(
         ["t-interrupt"],
         [SCENARIO, "frigate-waves"],
@@ -296,11 +298,31 @@ def test_interrupt_keeps_finished_episodes(registered, tmp_path):
         workers=0,
         out_dir=tmp_path,
         progress=False,
+        console=console,
     )
     assert res.interrupted
     doc = json.loads((tmp_path / "results.json").read_text())
     assert doc["meta"]["complete"] is False and doc["meta"]["interrupted"] is True
     assert len(doc["episodes"]) == 2 and doc["summary"][0]["episodes"] == 2
+    # The user is told what was kept.
+    assert "interrupted: 2 of 4 episodes kept" in console.export_text()
+
+
+def test_skipped_agent_counts_its_episodes(registered):
+    """A skipped agent's entry says how many episodes it did not run (one per seed)."""
+    res = run_evaluation(
+        ["t-nopolicy"], ["frigate-turns-random"], 3, env_kwargs=SHORT, workers=0, progress=False
+    )
+    assert [(s["scenario"], s["episodes"]) for s in res.skipped] == [("frigate-turns-random", 3)]
+
+
+def test_default_workers_are_one_per_core(registered, tmp_path, monkeypatch):
+    """``workers=None`` asks for one process per core (a pool of at least 2 for one batch)."""
+    monkeypatch.setattr(os, "cpu_count", lambda: 3)
+    out = tmp_path / "run"
+    res = run_evaluation(["t-zero"], [SCENARIO], 1, env_kwargs=SHORT, out_dir=out, progress=False)
+    assert not res.failed and len(res.episodes) == 1
+    assert json.loads((out / "results.json").read_text())["meta"]["workers"] == 2
 
 
 def test_default_plan_batches_and_map_size():

@@ -150,3 +150,24 @@ def test_policy_decision_normalizes_with_vecnormalize_s_defaults():
     policy_decision(model, rms, obs)
     np.testing.assert_allclose(model.seen[0], [0.0, 1e-5 / 1e-4, 10.0], rtol=1e-5)
     assert model.seen[1] is True
+
+
+def test_non_default_network_comes_back(tmp_path):
+    """The network is rebuilt from the saved ``policy_kwargs`` (here one hidden layer of 8 and a
+    log std of -1.5), not from SB3's defaults: the loaded agent acts like the saved model."""
+    venv = DummyVecEnv([lambda: gym.make("ShipCourse-v0", scenario=SCENARIO)])
+    kwargs = {"net_arch": [8], "log_std_init": -1.5}
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=16, seed=1, device="cpu",
+                policy_kwargs=kwargs)  # fmt: skip
+    stem = tmp_path / "ppo-frigate-turns"
+    save_policy(model, None, stem, policy_metadata("ppo", SCENARIO, ActionMap(), {}, seed=1))
+    assert json.loads(stem.with_suffix(".json").read_text())["policy_kwargs"]["net_arch"] == [8]
+    env = gym.make("ShipCourse-v0", scenario=SCENARIO)
+    agent = PPOAgent(env.unwrapped, path=stem.with_suffix(".zip"))
+    obs, info = env.reset(seed=0)
+    agent.reset()
+    for _ in range(5):
+        got = agent.act(obs, info)
+        want, _ = model.predict(obs[None], deterministic=True)
+        np.testing.assert_allclose(got, np.clip(want[0], -1, 1), rtol=1e-5, atol=1e-6)
+        obs, _, _, _, info = env.step(got)

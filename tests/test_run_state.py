@@ -104,3 +104,16 @@ def test_resume_restores_only_a_matching_state(tmp_path):
     model.num_timesteps = 40
     assert "envs differ" in rs.resume(model, path, {"vec": "native"})
     assert vars(model) == {"num_timesteps": 40}
+
+
+def test_restore_refuses_other_training_envs_naming_both():
+    """A state restored into another env stack (a VecNormalize more or less) is a ValueError that
+    names both stacks, before anything is changed."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([lambda: gym.make("ShipCourse-v0", scenario="frigate-turns")])
+    model = SimpleNamespace(get_env=lambda: venv)
+    state = {"classes": ["VecNormalize", "DummyVecEnv"]}
+    with pytest.raises(ValueError, match=r"\['DummyVecEnv'\], the checkpoint's \['VecNormalize'"):
+        rs.restore(model, state)
+    assert vars(model).keys() == {"get_env"}
