@@ -276,7 +276,7 @@ def _edited_copy(tmp_path: Path, edit) -> Path:
     ("edit", "words"),
     [
         (lambda m: m["action_map"].update(mode="rate"), ["action_map", "training config"]),
-        (lambda m: m["action_map"].update(power=1.0), ["action_map", "power=3.0"]),
+        (lambda m: m["action_map"].update(power=2.0), ["action_map", "power=1.0"]),
         (lambda m: m.update(observation_shape=[9]), ["observation_shape (9,)", "(8,)"]),
         (lambda m: m.update(action_shape=[2]), ["action_shape (2,)", "(1,)"]),
         (lambda m: m.update(env_action_mode="rate"), ["action_mode='rate'", "'angle'"]),

@@ -188,10 +188,14 @@ def test_help_explains_every_option() -> None:
         assert opt in r.stdout
 
 
-def test_config_blocks() -> None:
+def test_config_blocks(tmp_path: Path) -> None:
     paper = T.load_config("ppo", "paper-random")
     assert paper["_block"] == "paper" and paper["env_kwargs"]["scenario"] == "paper-random"
-    assert T.load_config("sac", "mariner-slowdown")["_block"] == "default"
+    # Every scenario family has its own block now; the random variant finds its family's.
+    assert T.load_config("sac", "mariner-slowdown-random")["_block"] == "mariner-slowdown"
+    only_default = tmp_path / "sac.yml"  # a scenario without a block falls back to default
+    only_default.write_text("default:\n  gamma: 0.9\n")
+    assert T.load_config("sac", "mariner-slowdown", path=only_default)["_block"] == "default"
     assert T.wrapper_kwargs(paper)["mode"] == "accel"  # the paper block's yaw-acceleration map
 
 
