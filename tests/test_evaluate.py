@@ -287,6 +287,33 @@ def test_policy_option_runs_a_plain_sb3_zip(tmp_path):
     assert parse_policy_args([f"dir={tmp_path}"]) == {"dir/mine": str(path)}
 
 
+def test_policy_option_runs_a_residual_policy_file(tmp_path):
+    # A residual learner's file (a training run's best.zip) under another name: the same
+    # episodes as the shipped agent it copies (before, it loaded as a plain policy and failed
+    # on the 14-feature observation).
+    import shutil
+
+    from agents.learned import MODELS_DIR
+
+    for suffix in (".zip", ".json"):
+        shutil.copy(MODELS_DIR / f"ppo_gain-frigate-turns{suffix}", tmp_path / f"best{suffix}")
+    out = tmp_path / "run"
+    argv = ["--agents", "ppo-gain", "--policy", f"mine={tmp_path / 'best.zip'}"]
+    argv += ["--scenarios", "frigate-turns", "--horizon", "20", "--workers", "0"]
+    assert main([*argv, "--no-progress", "--out", str(out)]) == 0
+    doc = json.loads((out / "results.json").read_text())
+    assert not doc["skipped"]
+    rows = {e["agent"]: e for e in doc["episodes"]}
+    assert rows["mine"]["steps"] == 200
+    for key in ("return", "rmse", "crashed"):
+        assert rows["mine"][key] == rows["ppo-gain"][key]
+    from shipcourse.benchmark.policies import policy_agent
+
+    env = gym.make("ShipCourse-v0", scenario="frigate-waves")
+    with pytest.raises(ValueError, match="trained for scenario"):
+        policy_agent(tmp_path / "best.zip", env.unwrapped)
+
+
 def test_interrupt_keeps_finished_episodes(registered, tmp_path):
     # Two batches of two episodes: the first finishes, the second is interrupted at its start.
     console = Console(record=True, width=160)

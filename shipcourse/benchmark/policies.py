@@ -6,8 +6,9 @@ stable-baselines3 / RL Zoo ``.zip`` without a sidecar: read without unpickling b
 archive reader (:mod:`agents.policy_file`: the JSON ``data`` and the ``policy.pth`` weights), the
 algorithm told from ``data`` (PPO or SAC), the action map the identity (the policy's action is
 the env's action) and no observation normalization (a ``vecnormalize.pkl`` next to an RL Zoo
-model is a pickle and is not read). A directory stands for every ``.zip`` in it, named
-``NAME/STEM``.
+model is a pickle and is not read). A residual learner's file (metadata with a
+``residual_law``: ``models/ppo_gain-*``, a training run's ``best.zip``) runs as its
+:mod:`agents.residual` agent. A directory stands for every ``.zip`` in it, named ``NAME/STEM``.
 """
 
 from __future__ import annotations
@@ -83,8 +84,17 @@ def policy_agent(path: str | Path, env: Any) -> Any:
     path = Path(path)
     meta = path.with_suffix(".json")
     if meta.exists():
-        algo = json.loads(meta.read_text()).get("algo", "")
-        model, obs_rms, action_map, _ = load_policy(path, algo, env)
+        data = json.loads(meta.read_text())
+        if "residual_law" in data:
+            # a residual learner's file (training/residual.py): its policy sees the law's 14
+            # features, not the env's observation, so only the residual agent can run it
+            from agents.residual import RESIDUAL_AGENTS
+
+            learner = data.get("learner", "")
+            if learner not in RESIDUAL_AGENTS:
+                raise ValueError(f"{path}: residual policy of unknown learner {learner!r}")
+            return RESIDUAL_AGENTS[learner](env, path=path)
+        model, obs_rms, action_map, _ = load_policy(path, data.get("algo", ""), env)
     else:
         model, obs_rms, action_map = plain_policy(path), None, ActionMap()
     agent = LearnedAgent.from_model(env, model, obs_rms, action_map)
