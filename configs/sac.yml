@@ -80,13 +80,25 @@ frigate-waves: &waves
     - agents.action_map.LearnerAction: {mode: angle, power: 1.0, repeat: 5}
 
 # Mariner: a 107 s time constant and a 2.3 deg/s rudder rate, about four times slower than the
-# frigate (27 s, 5 deg/s), so a 200 s horizon (gamma 0.9975 per 0.5 s decision).
+# frigate (27 s, 5 deg/s), and phi0 falls 100-fold over the slowdown. The frigate-waves recipe
+# (angle map, 0.5 s decisions, gamma 0.9975) stayed worse than zero rudder after 36k decisions.
+# What changed (docs/training.md "Plain PPO and SAC on the Mariner"): the accel map at scale 0.3
+# (the rudder command divided by obs[5] = phi0 / max phi0: the same action gives the same yaw
+# acceleration all through the slowdown, up to the rudder limit; a hand-written PD through it
+# tracks to 0.01 rad), decisions held 10 steps (1 s: 600 a 600 s episode), gamma 0.98 per
+# decision (a 50 s horizon) with 4-step returns, the training sigma x 10. Shipped
+# models/sac-mariner-slowdown (best at 30k decisions, 741 s at load 5-6):
+#   python train.py --algo sac --scenario mariner-slowdown --eval-every 3000
 mariner-slowdown: &mariner
   <<: *waves
-  gamma: 0.9975
+  n_timesteps: !!float 3e4
+  gamma: 0.98
+  n_steps: 4
   env_kwargs:
     scenario: mariner-slowdown-random
     reward_sigma: 2.6e-4
+  env_wrapper:
+    - agents.action_map.LearnerAction: {mode: accel, scale: 0.3, repeat: 10}
 
 ShipCourse-v0: *paper
 ShipCourse-paper-v0: *paper
