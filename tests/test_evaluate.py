@@ -312,6 +312,10 @@ def test_policy_option_runs_a_residual_policy_file(tmp_path):
     env = gym.make("ShipCourse-v0", scenario="frigate-waves")
     with pytest.raises(ValueError, match="trained for scenario"):
         policy_agent(tmp_path / "best.zip", env.unwrapped)
+    # Without its metadata the file cannot say which learner and base law it was trained with.
+    (tmp_path / "best.json").unlink()
+    with pytest.raises(ValueError, match=r"residual learner.*learner.*residual_law"):
+        policy_agent(tmp_path / "best.zip", env.unwrapped)
 
 
 def test_interrupt_keeps_finished_episodes(registered, tmp_path):

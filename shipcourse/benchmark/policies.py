@@ -97,6 +97,16 @@ def policy_agent(path: str | Path, env: Any) -> Any:
         model, obs_rms, action_map, _ = load_policy(path, data.get("algo", ""), env)
     else:
         model, obs_rms, action_map = plain_policy(path), None, ActionMap()
+        from agents.residual import POLICY_OBS_SIZE
+
+        shape = tuple(model.observation_space.shape)
+        if shape == (POLICY_OBS_SIZE,):
+            raise ValueError(
+                f"{path}: observation shape {shape} is a residual learner's (the env's 8 entries "
+                f"and the base law's {POLICY_OBS_SIZE - 8} features), and no metadata names its "
+                f"learner and base law: put the training run's {path.stem}.json (with 'learner' "
+                "and 'residual_law') next to the zip"
+            )
     agent = LearnedAgent.from_model(env, model, obs_rms, action_map)
     agent.path = path
     return agent
