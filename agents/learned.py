@@ -59,17 +59,6 @@ def _models_dir() -> Path:
 MODELS_DIR = _models_dir()
 
 
-def policy_decision(model: Any, obs_rms: Any, obs: np.ndarray) -> np.ndarray:
-    """The deterministic learner action for one raw observation (normalized if trained so)."""
-    if obs_rms is None:
-        x = obs
-    else:
-        clip, eps = getattr(obs_rms, "clip_obs", 10.0), getattr(obs_rms, "epsilon", 1e-8)
-        x = normalize_obs(obs, obs_rms, clip, eps)
-    learner_action, _ = model.predict(x, deterministic=True)
-    return learner_action
-
-
 def normalize_obs(
     obs: np.ndarray, obs_rms: Any, clip: float = 10.0, epsilon: float = 1e-8
 ) -> np.ndarray:

@@ -80,18 +80,6 @@ def yaw_acceleration(
 
 
 @numba.njit(cache=True, inline="always")
-def servo_rate(rudder: float, target: float, servo_tau: float, rate_limit: float) -> float:
-    """Steering-gear ODE ``mu' = sat((target - mu) / servo_tau, +-rate_limit)`` (for the reference solver)."""
-    if servo_tau > 0.0:
-        rate = (target - rudder) / servo_tau
-    else:
-        # No servo: the gear moves at its rate limit until it reaches the target.
-        diff = target - rudder
-        rate = 0.0 if diff == 0.0 else math.copysign(rate_limit, diff)
-    return min(max(rate, -rate_limit), rate_limit)
-
-
-@numba.njit(cache=True, inline="always")
 def rudder_target(
     action: float,
     rudder0: float,

@@ -137,19 +137,23 @@ class _RecordingModel:
         return np.array([0.25]), None
 
 
-def test_policy_decision_normalizes_with_vecnormalize_s_defaults():
+def test_decide_normalizes_with_vecnormalize_s_defaults():
+    # The predict fallback (an architecture the array actor does not cover) on raw and on
+    # normalized observations.
     from types import SimpleNamespace
 
-    from agents.learned import policy_decision
+    from agents.learned import LearnedAgent
 
-    model, obs = _RecordingModel(), np.array([1.0, 2.00001, 5.0])
-    assert policy_decision(model, None, obs) == np.array([0.25])
-    assert model.seen[0] is obs and model.seen[1] is True
+    agent = LearnedAgent.__new__(LearnedAgent)
+    agent.model, agent.actor, agent.obs_rms = _RecordingModel(), None, None
+    obs = np.array([1.0, 2.00001, 5.0])
+    assert agent.decide(obs) == np.array([0.25])
+    assert agent.model.seen[0] is obs and agent.model.seen[1] is True
     # statistics without clip_obs / epsilon: VecNormalize's 10 and 1e-8 (var 0: eps decides)
-    rms = SimpleNamespace(mean=np.array([1.0, 2.0, 1.0]), var=np.zeros(3))
-    policy_decision(model, rms, obs)
-    np.testing.assert_allclose(model.seen[0], [0.0, 1e-5 / 1e-4, 10.0], rtol=1e-5)
-    assert model.seen[1] is True
+    agent.obs_rms = SimpleNamespace(mean=np.array([1.0, 2.0, 1.0]), var=np.zeros(3))
+    agent.decide(obs)
+    np.testing.assert_allclose(agent.model.seen[0], [0.0, 1e-5 / 1e-4, 10.0], rtol=1e-5)
+    assert agent.model.seen[1] is True
 
 
 def test_non_default_network_comes_back(tmp_path):
