@@ -173,23 +173,38 @@ class ShipCourseVectorEnv(gym.vector.VectorEnv):
         obs, rewards, terminated, truncated = self.step_arrays(actions)
         return obs, rewards, terminated, truncated, self._infos(None)
 
-    def step_arrays(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``step`` without building ``info`` (the SB3 adapter's path; the arrays are the same)."""
+    def step_arrays(
+        self, actions: Any, defer: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``step`` without building ``info`` (the SB3 adapter's path; the arrays are the same).
+
+        ``defer`` (bool array, only envs whose episode has ended): their reset waits. They are
+        not stepped (no draws; reward 0, both flags False, an observation without meaning) and
+        stay due for a reset, by a later step or :meth:`reset_done` (the SB3 adapter holds a
+        learner's action for several steps and resets an ended env after them, as a
+        ``DummyVecEnv`` of action-repeating envs does).
+        """
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         a = validate_action(actions, self.num_envs)
         batch = self._batch
         pending = self._autoreset
         any_pending = bool(pending.any())
+        if defer is not None and bool((defer & ~pending).any()):
+            raise ValueError("defer: only envs whose episode has ended can wait for their reset")
         batch.step(a, self._rngs, ~pending if any_pending else None)
         rewards = batch.measured[:, M_REWARD].copy()
         if any_pending:
-            for i in np.flatnonzero(pending):
+            for i in np.flatnonzero(pending if defer is None else pending & ~defer):
                 self._reset_env(int(i), None, None)
             rewards[pending] = 0.0
         terminated = batch.crashed.copy()
         truncated = (batch.steps >= batch.n_steps) & ~terminated
-        self._autoreset = terminated | truncated
+        if defer is not None:  # integrated while inactive, but not stepped: nothing to report
+            terminated[defer] = truncated[defer] = False
+            self._autoreset = terminated | truncated | defer
+        else:
+            self._autoreset = terminated | truncated
         return batch.obs.copy(), rewards, terminated, truncated
 
     def reset_done(self, mask: np.ndarray) -> np.ndarray:

@@ -221,18 +221,25 @@ def test_sb3_adapter_matches_dummy_vec_env():
     for _ in range(60):
         actions = rng.uniform(-0.02, 0.02, size=(n, 1)).astype(np.float32)
         actions[0] = 1.0  # env 0 crashes, the others reach the (short) horizon
-        o1, r1, d1, i1 = native.step(actions)
-        o2, r2, d2, i2 = dummy.step(actions)
-        np.testing.assert_array_equal(o1, o2)
-        np.testing.assert_array_equal(r1, r2)
-        np.testing.assert_array_equal(d1, d2)
-        for a, b in zip(i1, i2):
-            assert ("terminal_observation" in a) == ("terminal_observation" in b)
-            if "terminal_observation" in a:
-                np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
-                assert a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
-                ends["trunc" if a["TimeLimit.truncated"] else "term"] += 1
+        _assert_same_steps(native.step(actions), dummy.step(actions), ends)
     assert ends["term"] > 0 and ends["trunc"] > 0
+
+
+def _assert_same_steps(one, other, ends, monitors=False):
+    """Two SB3 step results are the same (arrays bit for bit); count the episode ends."""
+    (o1, r1, d1, i1), (o2, r2, d2, i2) = one, other
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(r1, r2)
+    np.testing.assert_array_equal(d1, d2)
+    for a, b in zip(i1, i2):
+        assert ("terminal_observation" in a) == ("terminal_observation" in b)
+        if "terminal_observation" in a:
+            np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
+            assert a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
+            if monitors:  # VecMonitor sums float32 rewards, Monitor Python floats (to 1e-6)
+                assert a["episode"]["l"] == b["episode"]["l"]
+                assert a["episode"]["r"] == pytest.approx(b["episode"]["r"], rel=1e-5, abs=1e-5)
+            ends["trunc" if a["TimeLimit.truncated"] else "term"] += 1
 
 
 def test_sb3_adapter_info_keys_and_api():
@@ -290,3 +297,49 @@ def test_num_envs_out_of_range_is_a_value_error():
     for n in (0, 10**7):
         with pytest.raises(ValueError, match="num_envs"):
             gym.make_vec("ShipCourse-v0", num_envs=n)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "overrides", "action", "amplitude"),
+    [
+        # 30 steps a episode, decisions of 4: truncation and crashes inside a decision
+        ("paper", {"horizon": 0.03}, {"mode": "rate", "rate": 50.0, "repeat": 4}, 0.3),
+        ("paper-random", {"horizon": 0.05}, {"mode": "accel", "scale": 0.5, "repeat": 3}, 1e-4),
+        # noise drawn at every step: an ended env must draw nothing while the others run on
+        ("frigate-waves-random", {"horizon": 2.0}, {"power": 2.0, "repeat": 3}, 0.3),
+    ],
+)
+def test_native_repeat_matches_dummy_vec_env(scenario, overrides, action, amplitude):
+    """train.py --vec native with a held action (repeat > 1) gives the transitions of
+    --vec dummy (DummyVecEnv of LearnerAction envs): observations, summed rewards, episode
+    ends, terminal observations and the monitors' episode returns and lengths (in decisions)."""
+    from shipcourse.training.env import make_vec_env as training_vec_env
+
+    n, seed = 3, 7
+    venvs = [
+        training_vec_env(scenario, n, seed, vec, overrides, action) for vec in ("native", "dummy")
+    ]
+    for venv in venvs:
+        venv.seed(seed)  # both reset env i with seed + i
+    np.testing.assert_array_equal(venvs[0].reset(), venvs[1].reset())
+    rng = np.random.default_rng(1)
+    ends = {"term": 0, "trunc": 0}
+    for _ in range(40):
+        actions = rng.uniform(-amplitude, amplitude, size=(n, 1)).astype(np.float32)
+        actions[0] = 1.0 if scenario.startswith("paper") else actions[0]  # crashes the paper plant
+        _assert_same_steps(*(venv.step(actions) for venv in venvs), ends, monitors=True)
+    assert ends["trunc"] > 0
+    assert ends["term"] > 0 or not scenario.startswith("paper")
+
+
+def test_native_repeat_needs_the_adapter_right_below():
+    from agents.action_map import ActionMap
+    from shipcourse.training.env import VecLearnerAction
+
+    with pytest.raises(ValueError, match="repeat > 1 on a VecMonitor"):
+        VecLearnerAction(make_sb3_vec_env(n_envs=2), ActionMap(repeat=2))
+    held = VecLearnerAction(make_sb3_vec_env(n_envs=2, monitor=False), ActionMap(repeat=2))
+    held.reset()
+    vector_env = held.venv.venv
+    with pytest.raises(ValueError, match="only envs whose episode has ended"):
+        vector_env.step_arrays(np.zeros((2, 1)), defer=np.array([True, False]))

@@ -70,6 +70,54 @@ class ShipCourseSB3VecEnv(VecEnv):
         else:  # no per-env info wanted: skip building the info arrays
             obs, rewards, terminated, truncated = self.venv.step_arrays(actions)
             infos = [{} for _ in range(self.num_envs)]
+        return self._end_episodes(obs, rewards, terminated, truncated, infos)
+
+    def step_held(
+        self,
+        actions: np.ndarray,
+        to_env: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        repeat: int,
+        obs: np.ndarray,
+    ) -> VecEnvStepReturn:
+        """One decision of ``repeat`` env steps per env, as :class:`LearnerAction` takes it.
+
+        At each step every env gets ``to_env(actions, obs)`` (the action map re-applied to the
+        held learner ``actions`` and the current observations ``obs``), the rewards are summed,
+        and an env whose episode ends stops there: its last observation is the terminal one and
+        it is reset after the decision (the others run on; all ships are still stepped by one
+        compiled call).
+        """
+        if self.info_keys:
+            raise ValueError("info_keys: not available with held actions (repeat > 1)")
+        n = self.num_envs
+        total = np.zeros(n)
+        ended = np.zeros(n, dtype=np.bool_)
+        last = np.empty_like(obs)
+        terminated, truncated = ended.copy(), ended.copy()
+        for _ in range(repeat):
+            live = ~ended
+            obs, rewards, term, trunc = self.venv.step_arrays(
+                to_env(actions, obs), defer=ended if ended.any() else None
+            )
+            total[live] += rewards[live]  # the same float sum as LearnerAction's
+            now = term | trunc
+            last[now] = obs[now]
+            terminated |= term
+            truncated |= trunc
+            ended |= now
+            if ended.all():
+                break
+        last[~ended] = obs[~ended]
+        return self._end_episodes(last, total, terminated, truncated, [{} for _ in range(n)])
+
+    def _end_episodes(
+        self,
+        obs: np.ndarray,
+        rewards: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> VecEnvStepReturn:
         dones = terminated | truncated
         if dones.any():
             ended = np.flatnonzero(dones)
@@ -155,16 +203,27 @@ def make_sb3_vec_env(
 
 
 class VecLearnerAction(VecEnvWrapper):
-    """:class:`LearnerAction` for a whole SB3 ``VecEnv`` (the native batched env)."""
+    """:class:`LearnerAction` for a whole SB3 ``VecEnv`` (the native batched env).
+
+    With ``repeat > 1`` it sits right on the :class:`ShipCourseSB3VecEnv` adapter, which holds
+    each env's action for up to ``repeat`` steps (:meth:`ShipCourseSB3VecEnv.step_held`): the
+    same transitions as a ``DummyVecEnv`` of :class:`LearnerAction` envs. A ``VecMonitor`` goes
+    outside it (episode lengths in decisions, as the per-env ``Monitor`` counts them).
+    """
 
     def __init__(self, venv: VecEnv, action_map: ActionMap) -> None:
         super().__init__(venv)
-        if action_map.repeat != 1:
-            raise ValueError("action map repeat > 1 needs --vec dummy or subproc (not native)")
+        if action_map.repeat != 1 and not isinstance(venv, ShipCourseSB3VecEnv):
+            raise ValueError(
+                f"action map repeat > 1 on a {type(venv).__name__}: needs the native adapter "
+                "(ShipCourseSB3VecEnv, make_sb3_vec_env(monitor=False)) right below, or "
+                "--vec dummy / subproc"
+            )
         self.action_map = action_map
         self._dt = float(venv.get_attr("dt", [0])[0])
         self._rudder_max = float(venv.get_attr("scenario", [0])[0].rudder_max)
         self._obs: np.ndarray | None = None
+        self._actions: np.ndarray | None = None
 
     def reset(self) -> np.ndarray:
         self._obs = self.venv.reset()
@@ -172,12 +231,24 @@ class VecLearnerAction(VecEnvWrapper):
 
     def step_async(self, actions: np.ndarray) -> None:
         assert self._obs is not None, "reset() before step()"
-        self.venv.step_async(self.action_map.to_env(actions, self._obs, self._dt, self._rudder_max))
+        if self.action_map.repeat == 1:
+            self.venv.step_async(self._to_env(actions, self._obs))
+        else:
+            self._actions = actions
 
     def step_wait(self):
-        obs, rewards, dones, infos = self.venv.step_wait()
+        if self.action_map.repeat == 1:
+            obs, rewards, dones, infos = self.venv.step_wait()
+        else:
+            obs, rewards, dones, infos = self.venv.step_held(
+                self._actions, self._to_env, self.action_map.repeat, self._obs
+            )
+            self._actions = None
         self._obs = obs  # after an auto-reset: the new episode's first observation
         return obs, rewards, dones, infos
+
+    def _to_env(self, actions: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        return self.action_map.to_env(actions, obs, self._dt, self._rudder_max)
 
 
 def env_factory(
@@ -210,8 +281,9 @@ def make_vec_env(
 
     check_choice("vector env", vec, VEC_KINDS)
     if vec == "native":
-        native = make_sb3_vec_env(scenario, n_envs=n_envs, seed=seed, **env_kwargs)
-        return VecLearnerAction(native, ActionMap(**action))
+        # The monitor outside the action map, as Monitor wraps LearnerAction below.
+        native = make_sb3_vec_env(scenario, n_envs=n_envs, seed=seed, monitor=False, **env_kwargs)
+        return VecMonitor(VecLearnerAction(native, ActionMap(**action)))
     thunks = [env_factory(scenario, env_kwargs, action, seed + i) for i in range(n_envs)]
     if vec == "subproc" and n_envs > 1:
         return SubprocVecEnv(thunks)
