@@ -221,28 +221,24 @@ def _reset_row_kernel(
     n_steps0: int,
     first_noise: bool,
     delay: int,
-    state: np.ndarray,
-    t: np.ndarray,
-    steps: np.ndarray,
-    n_steps: np.ndarray,
-    delay_steps: np.ndarray,
-    delay_pos: np.ndarray,
-    delay_line: np.ndarray,
-    applied: np.ndarray,
-    params: np.ndarray,
-    iparams: np.ndarray,
-    noise: np.ndarray,
-    noise_buffer: np.ndarray,
-    noise_next: np.ndarray,
-    wind: np.ndarray,
-    wave_input: np.ndarray,
-    last_action: np.ndarray,
+    f: np.ndarray,
+    k: np.ndarray,
     crashed: np.ndarray,
-    crash_time: np.ndarray,
-    out: np.ndarray,
     obs: np.ndarray,
-    info: np.ndarray,
+    delay_line: np.ndarray,
 ) -> None:
+    # Takes the batch's packed buffers (see ``_packed_views``): one call per reset.
+    v = _packed_views(f, k, crashed.shape[0])
+    state, t, params, iparams = v[_V_STATE], v[_V_T], v[_V_PARAMS], v[_V_IPARAMS]
+    noise, noise_buffer, noise_next = v[_V_NOISE], v[_V_NOISE_BUFFER], v[_V_NOISE_NEXT]
+    wind, wave_input, last_action = v[_V_WIND], v[_V_WAVE_INPUT], v[_V_LAST_ACTION]
+    crash_time, out, info, applied = v[_V_CRASH_TIME], v[_V_MEASURED], v[_V_INFO], v[_V_APPLIED]
+    steps, n_steps, delay_steps, delay_pos = (
+        v[_V_STEPS],
+        v[_V_N_STEPS],
+        v[_V_DELAY_STEPS],
+        v[_V_DELAY_POS],
+    )
     # Row ``i`` at the start of an episode (its parameters are already set), then ``measure``.
     delay_steps[i] = delay
     delay_pos[i] = 0
@@ -420,7 +416,167 @@ def record_step(
     return alive
 
 
-# The order of the arrays both compiled kernels take (``ShipBatch._kernel_arrays``).
+# ---- packed storage ---------------------------------------------------------------------------
+# A batch keeps its per-ship float arrays in one buffer and its int arrays in another, each array
+# a C-contiguous view of its block (ship-major inside it). The single env's step and reset then
+# pass the two buffers to the compiled code instead of ~20 arrays: numba's dispatch costs about
+# 0.3 us per array argument, and a crashing learner steps and resets at nearly every env step.
+#: Float and int fields in buffer order, with their per-ship shapes (``_packed_views`` order).
+_FLOAT_FIELDS = (
+    ("state", (STATE_SIZE,)),
+    ("t", ()),
+    ("params", (N_COLUMNS,)),
+    ("noise", (4,)),
+    ("_noise_buffer", (NOISE_CHUNK, 4)),
+    ("wind", ()),
+    ("wave_input", ()),
+    ("last_action", ()),
+    ("crash_time", ()),
+    ("measured", (N_MEASURE,)),
+    ("info", (N_INFO,)),
+    ("applied", ()),
+)
+_INT_FIELDS = (
+    ("steps", ()),
+    ("n_steps", ()),
+    ("iparams", (3,)),
+    ("_noise_next", ()),
+    ("delay_steps", ()),
+    ("_delay_pos", ()),
+)
+_FLOATS_PER_SHIP = sum(math.prod(shape) for _, shape in _FLOAT_FIELDS)
+_INTS_PER_SHIP = sum(math.prod(shape) for _, shape in _INT_FIELDS)
+
+
+@numba.njit(cache=True)
+def _packed_views(f: np.ndarray, k: np.ndarray, n: int) -> tuple:
+    """The views of the float buffer ``f`` and the int buffer ``k`` of ``n`` ships, in the order
+    of ``_FLOAT_FIELDS`` then ``_INT_FIELDS`` (a test checks that they tile both buffers)."""
+    o = 0
+    state = f[o : o + n * STATE_SIZE].reshape((n, STATE_SIZE))
+    o += n * STATE_SIZE
+    t = f[o : o + n]
+    o += n
+    params = f[o : o + n * N_COLUMNS].reshape((n, N_COLUMNS))
+    o += n * N_COLUMNS
+    noise = f[o : o + n * 4].reshape((n, 4))
+    o += n * 4
+    noise_buffer = f[o : o + n * NOISE_CHUNK * 4].reshape((n, NOISE_CHUNK, 4))
+    o += n * NOISE_CHUNK * 4
+    wind = f[o : o + n]
+    wave_input = f[o + n : o + 2 * n]
+    last_action = f[o + 2 * n : o + 3 * n]
+    crash_time = f[o + 3 * n : o + 4 * n]
+    o += 4 * n
+    measured = f[o : o + n * N_MEASURE].reshape((n, N_MEASURE))
+    o += n * N_MEASURE
+    info = f[o : o + n * N_INFO].reshape((n, N_INFO))
+    o += n * N_INFO
+    applied = f[o : o + n]
+    steps = k[0:n]
+    n_steps = k[n : 2 * n]
+    iparams = k[2 * n : 5 * n].reshape((n, 3))
+    noise_next = k[5 * n : 6 * n]
+    delay_steps = k[6 * n : 7 * n]
+    delay_pos = k[7 * n : 8 * n]
+    return (
+        state,
+        t,
+        params,
+        noise,
+        noise_buffer,
+        wind,
+        wave_input,
+        last_action,
+        crash_time,
+        measured,
+        info,
+        applied,
+        steps,
+        n_steps,
+        iparams,
+        noise_next,
+        delay_steps,
+        delay_pos,
+    )
+
+
+# Positions in ``_packed_views``' tuple (constants, so the compiled code indexes it statically).
+(
+    _V_STATE,
+    _V_T,
+    _V_PARAMS,
+    _V_NOISE,
+    _V_NOISE_BUFFER,
+    _V_WIND,
+    _V_WAVE_INPUT,
+    _V_LAST_ACTION,
+    _V_CRASH_TIME,
+    _V_MEASURED,
+    _V_INFO,
+    _V_APPLIED,
+    _V_STEPS,
+    _V_N_STEPS,
+    _V_IPARAMS,
+    _V_NOISE_NEXT,
+    _V_DELAY_STEPS,
+    _V_DELAY_POS,
+) = range(len(_FLOAT_FIELDS) + len(_INT_FIELDS))
+
+
+@numba.njit(cache=True)
+def _kernel_views(v: tuple, crashed: np.ndarray, obs: np.ndarray) -> tuple:
+    # The arrays both kernels take in ``_KERNEL_ARRAY_NAMES`` order, from the packed views.
+    return (
+        v[_V_PARAMS],
+        v[_V_IPARAMS],
+        v[_V_NOISE],
+        v[_V_NOISE_BUFFER],
+        v[_V_NOISE_NEXT],
+        v[_V_WIND],
+        v[_V_WAVE_INPUT],
+        v[_V_LAST_ACTION],
+        crashed,
+        v[_V_CRASH_TIME],
+        v[_V_MEASURED],
+        obs,
+        v[_V_INFO],
+    )
+
+
+@numba.njit(cache=True)
+def _step_packed(
+    action: np.ndarray,
+    active: np.ndarray,
+    f: np.ndarray,
+    k: np.ndarray,
+    crashed: np.ndarray,
+    obs: np.ndarray,
+    delay_line: np.ndarray,
+    dt: float,
+    substeps: int,
+    rate_mode: bool,
+) -> None:
+    # ``step_kernel`` on the views of the packed buffers (the same compiled code and memory).
+    v = _packed_views(f, k, crashed.shape[0])
+    step_kernel(
+        action,
+        active,
+        v[_V_STATE],
+        v[_V_T],
+        v[_V_STEPS],
+        *_kernel_views(v, crashed, obs),
+        delay_line,
+        v[_V_DELAY_STEPS],
+        v[_V_DELAY_POS],
+        v[_V_APPLIED],
+        dt,
+        substeps,
+        rate_mode,
+    )
+
+
+# The arrays both compiled kernels take, in their order (``ShipBatch._bind_step_arguments``).
 _KERNEL_ARRAY_NAMES = (
     "params",
     "iparams",
@@ -460,41 +616,31 @@ class ShipBatch:
             int(substeps),
             bool(rate_mode),
         )
-        self.state = np.zeros((n, STATE_SIZE))
-        self.t = np.zeros(n)
-        self.steps = np.zeros(n, dtype=np.int64)
-        self.n_steps = np.ones(n, dtype=np.int64)
-        self.params = np.zeros((n, N_COLUMNS))
-        self.iparams = np.zeros((n, 3), dtype=np.int64)
-        self.wind = np.zeros(n)
-        self.wave_input = np.zeros(n)
-        self.last_action = np.zeros(n)
+        # The float and int arrays are views of two buffers (see ``_FLOAT_FIELDS``): state,
+        # clocks, parameters, noise, disturbances, measurements, the info row (one row of float
+        # values per ship, in ``INFO_FLOAT_KEYS`` order), the command delay's steps and position.
+        self._floats = np.zeros(n * _FLOATS_PER_SHIP)
+        self._ints = np.zeros(n * _INTS_PER_SHIP, dtype=np.int64)
+        views = _packed_views(self._floats, self._ints, n)
+        for (name, _), view in zip(_FLOAT_FIELDS + _INT_FIELDS, views, strict=True):
+            setattr(self, name, view)
+        self.n_steps[:] = 1
+        self.crash_time[:] = np.nan
+        self._noise_next[:] = NOISE_CHUNK
         self.crashed = np.zeros(n, dtype=np.bool_)
-        self.crash_time = np.full(n, np.nan)
-        self.measured = np.zeros((n, N_MEASURE))
         # float32, the observation space's dtype: the kernel writes it, the envs hand out copies.
         self.obs = np.zeros((n, OBS_SIZE), dtype=np.float32)
-        # One row of float info values per ship (contiguous writes; the vector env hands out
-        # columns of a copy).
-        self.info = np.zeros((n, N_INFO))
-        self.noise = np.zeros((n, 4))
-        self._noise_buffer = np.zeros((n, NOISE_CHUNK, 4))
-        self._noise_next = np.full(n, NOISE_CHUNK, dtype=np.int64)
-        # The arrays both compiled kernels take, in their order (never reassigned: written in place).
-        self._kernel_arrays = tuple(getattr(self, name) for name in _KERNEL_ARRAY_NAMES)
         # The command delay line (``action_delay``): ``delay_steps[i]`` slots of row ``i`` are
         # used; the width grows to the longest delay a reset asks for.
-        self.delay_steps = np.zeros(n, dtype=np.int64)
-        self._delay_pos = np.zeros(n, dtype=np.int64)
         self._delay_line = np.zeros((n, 1))
-        self.applied = np.zeros(n)
         self._any_noise = False
         self._all_active = np.ones(n, dtype=np.bool_)
         self._bind_step_arguments()
+        # Per row, the scenario object its parameters were set from, and what a reset takes
+        # from it (initial yaw and yaw rate, steps per episode, delay steps, noise or not): both
+        # set together, so a row whose scenario is the one asked for has both up to date.
         self.scenarios: list[Scenario | None] = [None] * n
-        # Per row, what a reset takes from its scenario object: initial yaw and yaw rate, steps
-        # per episode, delay steps, noise or not.
-        self._starts: list[tuple[Any, ...]] = [(None,)] * n
+        self._starts: list[tuple[Any, ...]] = [()] * n
 
     # ---- episodes -------------------------------------------------------------------------
     def reset_row(self, i: int, scenario: Scenario, rng: np.random.Generator) -> None:
@@ -506,18 +652,8 @@ class ShipBatch:
             if scenario.dt != self.dt or scenario.substeps != self.substeps:
                 raise ValueError("every ship of a batch needs the same dt and substeps")
             self._set_parameters(i, scenario)
-            self.scenarios[i] = scenario
-        starts = self._starts[i]
-        if starts[0] is not scenario:  # keyed on its own: a restored batch sets ``scenarios``
-            starts = self._starts[i] = (
-                scenario,
-                scenario.initial_yaw,
-                scenario.initial_yaw_rate,
-                scenario.n_steps,
-                scenario.delay_steps,
-                bool(self.iparams[i, I_HAS_NOISE]),
-            )
-        _, yaw, yaw_rate, n_steps, k, has_noise = starts
+            self._set_row_scenario(i, scenario)
+        yaw, yaw_rate, n_steps, k, has_noise = self._starts[i]
         # A batch keeps checking for noise once any ship had some (cheap; never wrong).
         self._any_noise = has_noise if self.n == 1 else (self._any_noise or has_noise)
         wave_pos = wave_vel = wind = 0.0
@@ -534,9 +670,7 @@ class ShipBatch:
             wider = np.zeros((self.n, k))
             wider[:, : self._delay_line.shape[1]] = self._delay_line
             self._delay_line = wider
-        bound = self._bound
-        if bound[0] is not self._kernel_arrays or bound[1] is not self._delay_line:
-            self._bind_step_arguments()  # widened above, or arrays replaced (a restored state)
+            self._bind_step_arguments()
         # Clear the row's state, clocks, crash flags and command delay line, take its first
         # noise row and measure, in one compiled call (the same writes in Python cost ~5 us).
         _reset_row_kernel(
@@ -549,7 +683,11 @@ class ShipBatch:
             n_steps,
             has_noise,
             k,
-            *self._reset_args,
+            self._floats,
+            self._ints,
+            self.crashed,
+            self.obs,
+            self._delay_line,
         )
 
     def _set_parameters(self, i: int, scenario: Scenario) -> None:
@@ -614,10 +752,18 @@ class ShipBatch:
             active = self._all_active
         if self._any_noise:
             self.refill(rngs, active)
-        bound = self._bound
-        if bound[0] is not self._kernel_arrays or bound[1] is not self._delay_line:
-            self._bind_step_arguments()  # arrays were replaced (a restored run state)
-        step_kernel(action, active, *self._step_args)
+        _step_packed(
+            action,
+            active,
+            self._floats,
+            self._ints,
+            self.crashed,
+            self.obs,
+            self._delay_line,
+            self.dt,
+            self.substeps,
+            self.rate_mode,
+        )
 
     def refill(self, rngs: list[np.random.Generator], active: np.ndarray) -> None:
         """Refill the exhausted noise chunks of active ships from their generators.
@@ -641,19 +787,13 @@ class ShipBatch:
         Used to drop ended ships from a batch mid-run; the generators stay with the caller.
         """
         rows = np.asarray(rows, dtype=np.int64)
-        new = ShipBatch.__new__(ShipBatch)
-        new.n, new.dt, new.substeps, new.rate_mode = (
-            len(rows),
-            self.dt,
-            self.substeps,
-            self.rate_mode,
-        )
+        new = ShipBatch(len(rows), self.dt, self.substeps, self.rate_mode)
+        new._delay_line = self._delay_line[rows].copy()
         for name in _ROW_ARRAYS:
-            setattr(new, name, getattr(self, name)[rows].copy())
-        new._kernel_arrays = tuple(getattr(new, name) for name in _KERNEL_ARRAY_NAMES)
-        new._any_noise = self._any_noise
-        new._all_active = np.ones(len(rows), dtype=np.bool_)
+            if name != "_delay_line":
+                getattr(new, name)[...] = getattr(self, name)[rows]
         new._bind_step_arguments()
+        new._any_noise = self._any_noise
         new.scenarios = [self.scenarios[i] for i in rows]
         new._starts = [self._starts[i] for i in rows]
         return new
@@ -665,33 +805,63 @@ class ShipBatch:
 
     def step_arguments(self) -> tuple[Any, ...]:
         """The arguments of :func:`step_kernel` after ``action`` and ``active``, in order."""
-        bound = self._bound
-        if bound[0] is not self._kernel_arrays or bound[1] is not self._delay_line:
-            self._bind_step_arguments()
         return self._step_args
 
-    def _bind_step_arguments(self) -> None:
-        # Built once (and again when the delay line is widened or a restored run state replaced
-        # arrays, which also rebuilds ``_kernel_arrays``): the arrays are written in place, so a
-        # step or reset needs no new tuple. ``_bound`` holds what they were built from, checked
-        # by identity before each use.
-        self._bound = (self._kernel_arrays, self._delay_line)
-        self._reset_args = (
-            self.state,
-            self.t,
-            self.steps,
-            self.n_steps,
-            self.delay_steps,
-            self._delay_pos,
-            self._delay_line,
-            self.applied,
-            *self._kernel_arrays,
+    def row_arrays(self) -> dict[str, np.ndarray]:
+        """Every per-ship array by name (a run state's copy of the batch; not copied here)."""
+        return {name: getattr(self, name) for name in _ROW_ARRAYS}
+
+    def restore(
+        self,
+        arrays: dict[str, np.ndarray],
+        scenarios: list[Scenario | None],
+        any_noise: bool,
+    ) -> None:
+        """Put back a state from :meth:`row_arrays` (same ``n``) and the rows' scenarios.
+
+        ``scenarios[i]`` must be the scenario row ``i``'s parameters were set from (the next
+        reset with that object keeps the row). Arrays are written in place, except the delay
+        line, which is replaced when its width differs (it grows with the longest delay).
+        """
+        for name, value in arrays.items():
+            if name not in _ROW_ARRAYS:
+                raise ValueError(f"unknown batch array {name!r}")
+            current = getattr(self, name)
+            if name == "_delay_line" and value.shape != current.shape:
+                self._delay_line = value.astype(current.dtype, copy=True)
+            elif value.shape != current.shape:
+                raise ValueError(f"batch array {name!r}: shape {value.shape}, not {current.shape}")
+            else:
+                current[...] = value
+        self._bind_step_arguments()
+        self._any_noise = bool(any_noise)
+        self.scenarios = [None] * self.n
+        self._starts = [()] * self.n
+        for i, scenario in enumerate(scenarios):
+            if scenario is not None:
+                self._set_row_scenario(i, scenario)
+
+    def _set_row_scenario(self, i: int, scenario: Scenario) -> None:
+        # Row ``i``'s parameters are ``scenario``'s: record it and what its resets start from.
+        self.scenarios[i] = scenario
+        self._starts[i] = (
+            scenario.initial_yaw,
+            scenario.initial_yaw_rate,
+            scenario.n_steps,
+            scenario.delay_steps,
+            bool(self.iparams[i, I_HAS_NOISE]),
         )
+
+    def _bind_step_arguments(self) -> None:
+        # The step kernel's arguments for compiled loops (``step_arguments``), built once: the
+        # arrays are written in place. Replacing the delay line (widened in ``reset_row``, or by
+        # ``restore``) rebuilds them; every other array is a view of the fixed buffers.
+        kernel_arrays = [getattr(self, name) for name in _KERNEL_ARRAY_NAMES]
         self._step_args = (
             self.state,
             self.t,
             self.steps,
-            *self._kernel_arrays,
+            *kernel_arrays,
             self._delay_line,
             self.delay_steps,
             self._delay_pos,

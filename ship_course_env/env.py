@@ -139,11 +139,10 @@ class StepInfo(dict):
 
     def __deepcopy__(self, memo: dict[int, Any]) -> StepInfo:
         out = StepInfo(self)
-        for key in self:
-            if key not in _SCALAR_KEYS:
-                value = self[key]
-                if type(value) not in _ATOMIC:  # atomic values are already in the copy
-                    out[key] = _deep_copy(value, memo)
+        for key in self.keys() - _SCALAR_KEYS:  # only what others added (a set op in C)
+            value = self[key]
+            if type(value) not in _ATOMIC:  # atomic values are already in the copy
+                out[key] = _deep_copy(value, memo)
         return out
 
 

@@ -116,3 +116,64 @@ def test_a_restored_run_state_rebinds_the_cached_rows():
             break
     assert_same(episode(b), episode(a))  # the next episodes too
     assert_same(episode(b, scale=1.0), episode(a, scale=1.0))
+
+
+def test_packed_views_tile_the_buffers():
+    # Every float and int array of a batch is a view of one block of its buffer: no gaps, no
+    # overlap, C-contiguous, in ``_FLOAT_FIELDS`` / ``_INT_FIELDS`` order, the per-ship shapes.
+    from ship_course_env import batch as sb
+
+    n = 3
+    b = sb.ShipBatch(n, 0.001, 10, False)
+    for buffer, fields in ((b._floats, sb._FLOAT_FIELDS), (b._ints, sb._INT_FIELDS)):
+        start = buffer.__array_interface__["data"][0]
+        offset = 0
+        for name, shape in fields:
+            view = getattr(b, name)
+            assert view.shape == (n, *shape) and view.flags.c_contiguous
+            assert view.dtype == buffer.dtype and np.shares_memory(view, buffer)
+            assert view.__array_interface__["data"][0] == start + offset * buffer.itemsize
+            offset += view.size
+        assert offset == buffer.size
+
+
+@pytest.mark.parametrize(
+    ("scenario", "overrides"),
+    [("frigate-waves-random", {"horizon": 2.0}), ("paper", {"action_delay": 0.002})],
+)
+def test_packed_step_equals_the_kernel_on_the_arrays(scenario, overrides, monkeypatch):
+    # The batch steps through its two buffers; the step kernel called with the separate arrays
+    # (as compiled loops call it, through step_arguments) gives the same bits, across resets.
+    from ship_course_env import batch as sb
+    from ship_course_env.scenarios import episode_scenario, make_scenario
+
+    base = make_scenario(scenario, **overrides)
+    n = 3
+    packed, split = (sb.ShipBatch(n, base.dt, base.substeps, False) for _ in range(2))
+
+    def step(action, active, *_buffers):
+        sb.step_kernel(action, active, *split.step_arguments())
+
+    def both(call):
+        call(packed, 0)
+        with monkeypatch.context() as m:
+            m.setattr(sb, "_step_packed", step)
+            call(split, 1)
+        for name, value in packed.row_arrays().items():
+            np.testing.assert_array_equal(value, getattr(split, name), err_msg=name)
+        np.testing.assert_array_equal(packed.crashed, split.crashed)
+        np.testing.assert_array_equal(packed.obs, split.obs)
+
+    rngs = [[np.random.default_rng(i) for i in range(n)] for _ in range(2)]
+    episodes = [episode_scenario(base, np.random.default_rng(10 + i), None) for i in range(n)]
+    for i, sc in enumerate(episodes):
+        both(lambda b, j, i=i, sc=sc: b.reset_row(i, sc, rngs[j][i]))
+    crashes = 0
+    for k in range(60):
+        action = np.full(n, 0.3 * np.sin(0.4 * k))
+        action[0] = 1.0  # the paper plant crashes
+        both(lambda b, j, action=action: b.step(action, rngs[j]))
+        for i in np.flatnonzero(packed.crashed | (packed.steps >= packed.n_steps)):
+            crashes += 1
+            both(lambda b, j, i=i: b.reset_row(int(i), episodes[i], rngs[j][i]))
+    assert crashes > 0

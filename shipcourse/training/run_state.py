@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from agents.action_map import LearnerAction
-from ship_course_env.batch import _KERNEL_ARRAY_NAMES, _ROW_ARRAYS, ShipBatch
+from ship_course_env.batch import ShipBatch
 from ship_course_env.env import ShipCourseEnv
 from ship_course_env.paths import CourseChanges, MultiSine
 from ship_course_env.scenarios import Scenario
@@ -137,22 +137,15 @@ def _generator(state: Any) -> np.random.Generator | None:
 # ---- the envs -------------------------------------------------------------------------------
 def _batch_state(batch: ShipBatch) -> dict[str, Any]:
     return {
-        "arrays": {name: getattr(batch, name) for name in _ROW_ARRAYS},
-        "any_noise": bool(batch._any_noise),
+        "arrays": batch.row_arrays(),
+        "any_noise": batch.any_noise,
         "scenarios": [_scenario(s) for s in batch.scenarios],
     }
 
 
 def _restore_batch(batch: ShipBatch, state: dict[str, Any], base: Scenario) -> None:
-    for name, value in state["arrays"].items():
-        current = getattr(batch, name)
-        if current.shape == value.shape and current.dtype == value.dtype:
-            current[...] = value  # in place: the kernels' argument tuple holds these arrays
-        else:  # the delay line grows with the longest delay
-            setattr(batch, name, value.astype(current.dtype, copy=True))
-    batch._kernel_arrays = tuple(getattr(batch, name) for name in _KERNEL_ARRAY_NAMES)
-    batch._any_noise = state["any_noise"]
-    batch.scenarios = [_same(scenario_from_plain(s), base) for s in state["scenarios"]]
+    scenarios = [_same(scenario_from_plain(s), base) for s in state["scenarios"]]
+    batch.restore(state["arrays"], scenarios, state["any_noise"])
 
 
 def _same(scenario: Scenario | None, base: Scenario) -> Scenario | None:
