@@ -51,13 +51,20 @@ paper: &paper
 
 # Real ship: the rudder acts through a 1 s servo and a 5 deg/s rate limit on a ship with a 27 s
 # time constant, so a turn shows in the heading after tens of seconds: gamma 0.99 (a 10 s horizon
-# at dt = 0.1 s) left the deterministic policy spinning after 40k steps; 0.999 is 100 s.
+# at dt = 0.1 s) left the deterministic policy spinning after 40k steps; 0.999 is 100 s (the
+# old-reward policy, 140k steps). On the log reward: the frigate-waves recipe below (decisions
+# held 5 steps, gamma 0.995 per decision, training sigma x 10). Shipped models/sac-frigate-turns
+# (best at 28k decisions, 529 s; run 40k, 746 s at load 5-6):
+#   python train.py --algo sac --scenario frigate-turns --eval-every 4000
 frigate-turns: &frigate
   <<: *default
-  n_timesteps: !!float 2e5
-  gamma: 0.999
+  n_timesteps: !!float 4e4
+  gamma: 0.995
   env_kwargs:
     scenario: frigate-turns-random
+    reward_sigma: 3.5e-4
+  env_wrapper:
+    - agents.action_map.LearnerAction: {mode: angle, power: 1.0, repeat: 5}
 
 # RL Zoo looks a block up by env id (`--env ShipCourse-frigate-turns-v0`): each per-scenario id,
 # and the randomized variant's, gets its scenario's block; ShipCourse-v0 is the paper case.
