@@ -845,8 +845,7 @@ class ShipBatch:
         # Row ``i``'s parameters are ``scenario``'s: record it and what its resets start from.
         self.scenarios[i] = scenario
         self._starts[i] = (
-            scenario.initial_yaw,
-            scenario.initial_yaw_rate,
+            *scenario.initial_state(),
             scenario.n_steps,
             scenario.delay_steps,
             bool(self.iparams[i, I_HAS_NOISE]),

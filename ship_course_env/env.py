@@ -40,6 +40,10 @@ the same, so the reward ranks controllers at every accuracy (:mod:`ship_course_e
 ## Starting State
 The scenario's initial heading and yaw rate (zero on the paper case), rudder at zero; randomized
 variants (``NAME-random``) draw them with the other parameters of the scenario's table.
+Training curricula may start an episode ``start_time`` seconds into the phi0 schedule and the
+reference (``random_start_time``: drawn per episode) and, with ``start_on_reference=True``, on the
+reference's heading and rate (``initial_yaw``, ``initial_yaw_rate`` are then offsets from it);
+``info["t"]`` counts from 0 either way.
 
 ## Episode End
 Termination: the ship crashes, ``|x2| > crash_yaw_rate`` (10 rad/s on the paper case), detected
@@ -240,7 +244,12 @@ class ShipCourseEnv(gym.Env):
         # generator as it was, so a retry with good options gives the episode it would have.
         self._done, self._episode = True, None
         scenario = self.scenario
-        if options or scenario.randomize or scenario.model_error_random:
+        if (
+            options
+            or scenario.randomize
+            or scenario.model_error_random
+            or scenario.random_start_time > 0.0
+        ):
             saved = self._np_random, self._np_random_seed, generator_state(self._np_random)
             try:
                 super().reset(seed=seed)

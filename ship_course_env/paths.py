@@ -17,7 +17,7 @@ heading into a path a ship can follow.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
@@ -73,6 +73,10 @@ class ReferencePath:
         """``(y_d, y_d', y_d'', y_d''')`` at time ``t`` (seconds)."""
         return reference_at(self.kind, self.params(), float(t))
 
+    def shifted(self, t0: float) -> ReferencePath:
+        """The same path with its clock advanced by ``t0``: ``shifted(t0)(t) == self(t + t0)``."""
+        raise NotImplementedError
+
 
 @dataclass(frozen=True)
 class MultiSine(ReferencePath):
@@ -104,6 +108,12 @@ class MultiSine(ReferencePath):
             p[3 * k : 3 * k + 3] = a, w, ph
         p[9] = self.bias
         return p
+
+    def shifted(self, t0: float) -> MultiSine:
+        if t0 == 0.0:
+            return self
+        phases = self.phases * (len(self.amplitudes) // len(self.phases))
+        return replace(self, phases=tuple(p + w * t0 for p, w in zip(phases, self.omegas)))
 
     def scales(self) -> tuple[float, float, float]:
         """Heading, rate and acceleration scales (sums of the terms' peaks)."""
@@ -143,6 +153,10 @@ class CourseChanges(ReferencePath):
             previous = h
         p[1 + 2 * MAX_STEPS] = self.initial
         return p
+
+    def shifted(self, t0: float) -> CourseChanges:
+        # Steps before the new origin get negative times: their responses are already under way.
+        return self if t0 == 0.0 else replace(self, times=tuple(t - t0 for t in self.times))
 
     def scales(self) -> tuple[float, float, float]:
         """Heading, rate and acceleration scales of the largest step."""

@@ -80,6 +80,13 @@ class Scenario:
     ref_frequency_scale: float = 1.0
     initial_yaw: float = 0.0
     initial_yaw_rate: float = 0.0
+    # Training curricula: an episode may start ``start_time`` seconds into the phi0 schedule and
+    # the reference (``random_start_time > 0``: drawn per episode in ``start_time + [0, that]``),
+    # and with ``start_on_reference`` the initial yaw and yaw rate are offsets from the
+    # reference's at the start. The episode's own clock (``info["t"]``) still starts at 0.
+    start_time: float = 0.0
+    random_start_time: float = 0.0
+    start_on_reference: bool = False
     rudder_max: float = 50.0
     rudder_rate_max: float = math.inf
     servo_time_constant: float = 0.0
@@ -116,6 +123,9 @@ class Scenario:
 
     def path(self) -> ReferencePath:
         """The reference with the amplitude and frequency scales applied."""
+        return self._scaled_path().shifted(self.start_time)
+
+    def _scaled_path(self) -> ReferencePath:
         ref, a, f = self.reference, self.ref_amplitude_scale, self.ref_frequency_scale
         if a == 1.0 and f == 1.0:
             return ref
@@ -141,8 +151,16 @@ class Scenario:
             schedule = self.phi0_schedule
             if isinstance(schedule, ConstantGain):
                 schedule = ConstantGain(phi0)
-            return schedule, phi1, phi2
-        return self.phi0_schedule, self.phi1, self.phi2
+            return schedule.shifted(self.start_time), phi1, phi2
+        return self.phi0_schedule.shifted(self.start_time), self.phi1, self.phi2
+
+    def initial_state(self) -> tuple[float, float]:
+        """Initial ``(yaw, yaw rate)``: ``initial_yaw``, ``initial_yaw_rate``, plus the
+        reference's heading and rate at the start when ``start_on_reference``."""
+        if not self.start_on_reference:
+            return self.initial_yaw, self.initial_yaw_rate
+        y, y1, _, _ = self.path()(0.0)
+        return y + self.initial_yaw, y1 + self.initial_yaw_rate
 
     def scales(self) -> tuple[float, float, float]:
         """Observation scales for heading, rate and acceleration (from the reference)."""
@@ -168,6 +186,8 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "ref_frequency_scale": (1e-6, 100.0, False),  # far below: the scaled omega underflows
     "initial_yaw": (-100.0, 100.0, False),
     "initial_yaw_rate": (-10.0, 10.0, False),
+    "start_time": (0.0, 1e6, False),
+    "random_start_time": (0.0, 1e6, False),
     "rudder_max": (0.0, 1e4, True),
     "rudder_rate_max": (0.0, INF, True),
     "servo_time_constant": (0.0, 1e3, False),
@@ -306,6 +326,7 @@ def _model_error(value: Any) -> tuple[float, float, float]:
 def override_names(scenario: Scenario) -> list[str]:
     """Every keyword ``make_scenario`` accepts for this scenario."""
     names = [*RANGES, "action_mode", "model_error", "model_error_random", "randomize"]
+    names += ["start_on_reference"]
     names += [f"phi0_{f.name}" for f in dataclasses.fields(scenario.phi0_schedule)]
     names += [f"ref_{f.name}" for f in dataclasses.fields(scenario.reference)]
     return sorted(names)
@@ -327,7 +348,7 @@ def apply_overrides(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
             changes[key] = value
         elif key == "model_error":
             changes[key] = _model_error(value)
-        elif key in ("model_error_random", "randomize"):
+        elif key in ("model_error_random", "randomize", "start_on_reference"):
             if not isinstance(value, (bool, np.bool_)):
                 raise ValueError(f"{key}={value!r}: must be True or False")
             changes[key] = bool(value)
@@ -450,6 +471,10 @@ def sample(scenario: Scenario, rng: np.random.Generator) -> Scenario:
         bound = np.abs(np.asarray(scenario.model_error))
         overrides["model_error"] = tuple(rng.uniform(-bound, bound))
         overrides["model_error_random"] = True
+    if scenario.random_start_time > 0.0:
+        # Drawn last, so the other parameters of a seed are those without a random start.
+        overrides["start_time"] = scenario.start_time + rng.uniform(0.0, scenario.random_start_time)
+        overrides["random_start_time"] = 0.0
     if not overrides:
         return scenario
     return apply_overrides(scenario, overrides)

@@ -17,7 +17,7 @@ that slows from ``U0`` to ``U1 = U0/10`` loses two orders of magnitude of rudder
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
@@ -77,6 +77,11 @@ class Phi0Schedule:
         the values the env reports in ``info`` and the ship controllers' gains are scaled by."""
         return phi0_extremes(self.kind, self.params(), _grid(horizon))
 
+    def shifted(self, t0: float) -> Phi0Schedule:
+        """The same schedule with its clock advanced by ``t0``: ``shifted(t0)(t) == self(t + t0)``
+        (an episode that starts ``t0`` seconds into the schedule)."""
+        raise NotImplementedError
+
 
 @dataclass(frozen=True)
 class PaperSinusoid(Phi0Schedule):
@@ -91,6 +96,9 @@ class PaperSinusoid(Phi0Schedule):
     def params(self) -> np.ndarray:
         return np.array([self.level, self.omega, self.phase, self.offset], dtype=np.float64)
 
+    def shifted(self, t0: float) -> PaperSinusoid:
+        return self if t0 == 0.0 else replace(self, phase=self.phase - self.omega * t0)
+
 
 @dataclass(frozen=True)
 class ConstantGain(Phi0Schedule):
@@ -101,6 +109,9 @@ class ConstantGain(Phi0Schedule):
 
     def params(self) -> np.ndarray:
         return np.array([self.value, 0.0, 0.0, 0.0], dtype=np.float64)
+
+    def shifted(self, t0: float) -> ConstantGain:
+        return self
 
 
 @dataclass(frozen=True)
@@ -120,6 +131,11 @@ class SlowDown(Phi0Schedule):
         return np.array(
             [self.value, self.speed_ratio, self.t_start, self.duration], dtype=np.float64
         )
+
+    def shifted(self, t0: float) -> SlowDown:
+        # A start inside (or after) the manoeuvre: t_start may become negative, which the
+        # formula handles (tau > 0 from the first step).
+        return self if t0 == 0.0 else replace(self, t_start=self.t_start - t0)
 
 
 @numba.njit(cache=True)

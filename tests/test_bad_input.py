@@ -182,6 +182,7 @@ def test_every_numeric_field_rejects_bad_values_naming_field_and_range(name, val
         ("paper", "model_error", math.nan, "model_error=nan"),
         ("paper", "model_error_random", "yes", "model_error_random='yes': must be True or False"),
         ("paper", "randomize", 1, "randomize=1: must be True or False"),
+        ("paper", "start_on_reference", "no", "start_on_reference='no': must be True or False"),
         (
             "paper",
             "action_mode",

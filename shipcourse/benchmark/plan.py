@@ -120,6 +120,7 @@ def is_stochastic(scenario: Scenario) -> bool:
     return bool(
         scenario.randomize
         or scenario.model_error_random
+        or scenario.random_start_time > 0.0
         or scenario.wave_std > 0.0
         or scenario.wind_std > 0.0
         or scenario.yaw_noise_std > 0.0
