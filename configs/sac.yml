@@ -22,30 +22,38 @@ default: &default
 # Paper case (see configs/ppo.yml): the accel action map (402 rad/s^2 at full action), each
 # decision held for 2 steps (2 ms against the 4.6 ms time constant of the drift's instability at
 # the reference's peak rate, 1/(100 + 300 x2^2) at 0.63 rad/s; a hand-written PD on the
-# observation tracks to 8e-4 rad with a hold of 2 or 4 ms): half the decisions, half the Q horizon. 4 DummyVecEnv envs
-# (the repeat needs them), one gradient step per 4 transitions, n-step returns (n_steps 8:
-# a 1-step TD target at 1-2 ms barely sees an action's effect on the heading), gamma 0.995 per
-# decision (0.4 s), a moderate entropy target (-2: a pre-tanh std near 0.03, about 13 rad/s^2).
-# Every episode starts on the reference's rate with the nominal reference scales (from yaw
-# rate 0 the learners settle on holding the rate at 0: configs/ppo.yml). docs/training.md
-# "Plain PPO and SAC on the paper case (this round)":
-#   python train.py --algo sac --scenario paper --eval-every 25000 --eval-episodes 2
+# observation tracks to 8e-4 rad with a hold of 2 or 4 ms): half the decisions, half the Q horizon.
+# n-step returns (n_steps 8: a 1-step TD target at 1-2 ms barely sees an action's effect on the
+# heading), gamma 0.995 per decision (0.4 s). 8 DummyVecEnv envs, one gradient step per 8
+# decisions (86-91 decisions/s on the loaded machine against 57-63 with 4 envs at one per 4).
+# A low entropy target (-4: a pre-tanh std near 0.004, about 2 rad/s^2 of noise per decision;
+# -2 gave 13 rad/s^2 every 2 ms and its coefficient kept rising).
+# Training episodes start at a random time of the phi0 schedule and the reference (0-40 s), on the
+# reference's heading and rate (offsets from paper-random's initial-state draws), with the nominal
+# phi0 level and offset and reference scales: a learner that crashes at the reference's first
+# negative peak (5 s) otherwise never sees the states after it (the previous recipe, which started
+# every episode at t = 0 on the reference's rate, crashed there at 5.0 s on every episode).
+# docs/training.md "Plain SAC on the paper case: random start times (this round)":
+#   python train.py --algo sac --scenario paper --eval-every 8000 --eval-episodes 2
 paper: &paper
   <<: *default
-  n_envs: 4
-  n_timesteps: !!float 2e5
+  n_envs: 8
+  n_timesteps: !!float 4e4
   gamma: 0.995
   n_steps: 8
   train_freq: 1
   gradient_steps: 1
   learning_starts: 2000
   ent_coef: 'auto_0.1'
-  target_entropy: -2.0
+  target_entropy: -4.0
   env_kwargs:
     scenario: paper-random
     ref_amplitude_scale: 1.0
     ref_frequency_scale: 1.0
-    initial_yaw_rate: 0.6283
+    phi0_level: 1000.0
+    phi0_offset: 1.01
+    random_start_time: 40.0
+    start_on_reference: true
   env_wrapper:
     - agents.action_map.LearnerAction: {mode: accel, scale: 0.004, repeat: 2}
 
