@@ -1,7 +1,7 @@
 """Seed variance of residual learners: every seed's training record and benchmark numbers.
 
     python benchmarks/seed_variance.py runs/ppo-gain-frigate-waves-s*
-    python benchmarks/seed_variance.py runs/*-s? --map --out results/seed-variance.json
+    python benchmarks/seed_variance.py runs/*-s? --out results/seed-variance.json
     python benchmarks/seed_variance.py --tables results/sv-*.json   # print saved runs' tables
 
 Each argument is a training run folder of ``python -m shipcourse.training.residual`` (its
@@ -11,10 +11,10 @@ policy and of the whole run, the held-out selection score the run selected on (m
 its 8 perturbed ``NAME-random`` episodes), then the benchmark's runner on the policy (the
 ``evaluate.py --policy`` path): mean RMSE on ``NAME`` and on ``NAME-random`` over the held-out
 seeds 10000 up (a deterministic scenario runs once), and the crash rate on ``NAME-random``.
-``--map`` adds ``benchmarks/learners.py``'s crash rates along the model-error axes on the same
-``NAME-random`` seeds (drift error <= 10 %, phi0 error <= 20 %). "shipped" means the policy
-is byte for byte the one in ``models/``. Prints one markdown row per seed and the mean +- sample
-standard deviation per learner and scenario; writes JSON to ``--out``.
+(Crash rates along the model-error axes: ``benchmarks/learners.py --scenario NAME --agents
+LEARNER:path=RUN/best.zip``.) "shipped" means the policy is byte for byte the one in
+``models/``. Prints one markdown row per seed and the mean +- sample standard deviation per
+learner and scenario; writes JSON to ``--out``.
 """
 
 from __future__ import annotations
@@ -24,18 +24,14 @@ import hashlib
 import io
 import json
 import statistics
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from rich.console import Console
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))  # learners.py, for --map
-
-from agents.learned import MODELS_DIR  # noqa: E402
-from shipcourse.benchmark import run_evaluation  # noqa: E402
+from agents.learned import MODELS_DIR
+from shipcourse.benchmark import run_evaluation
 
 
 def _digest(path: Path) -> str:
@@ -93,18 +89,6 @@ def benchmark_numbers(records: list[dict[str, Any]], seeds: int) -> None:
             record[f"{key}_episodes"] = len(rows)
 
 
-def map_numbers(record: dict[str, Any], seeds: int) -> None:
-    """learners.py's crash rates along the drift and phi0 axes on ``NAME-random``."""
-    import learners
-
-    spec = f"{record['learner']}:path={record['policy']}"
-    rows = learners.run_agent(
-        spec, record["scenario"] + "-random", [learners.SEED0 + k for k in range(seeds)]
-    )
-    record["random_crash_drift_10"] = learners.crash_rate(rows, "drift", 0.1)
-    record["random_crash_phi0_20"] = learners.crash_rate(rows, "phi0", 0.2)
-
-
 def spread(values: list[float]) -> str:
     """``mean +- sample sd`` (sd only with two values or more)."""
     mean = statistics.fmean(values)
@@ -113,10 +97,8 @@ def spread(values: list[float]) -> str:
 
 
 def print_tables(records: list[dict[str, Any]]) -> None:
-    has_map = all("random_crash_drift_10" in r for r in records)
     head = "| learner | scenario | seed | decisions best / run | wall best / run (s) | selection "
     head += "score | canonical RMSE | random RMSE | random crashes |"
-    head += " crash drift <= 10 % / phi0 <= 20 % |" if has_map else ""
     print(head + " shipped |")
     print("|---" * head.count("|") + "|")
     for r in records:
@@ -126,8 +108,6 @@ def print_tables(records: list[dict[str, Any]]) -> None:
             f"{r['selection_return']:,.1f} | {r['canonical_rmse']:.4g} | {r['random_rmse']:.4g} "
             f"| {r['random_crash_rate']:.0%} |"
         )
-        if has_map:
-            row += f" {r['random_crash_drift_10']:.0%} / {r['random_crash_phi0_20']:.0%} |"
         print(row + f" {'**yes**' if r['shipped'] else 'no'} |")
     print("\n| learner | scenario | seeds | canonical RMSE | random RMSE | random crashes |")
     print("|---|---|---|---|---|---|")
@@ -152,7 +132,6 @@ def main(argv: list[str] | None = None) -> int:
         help="print the tables of earlier runs' JSON files (runs nothing)",
     )  # fmt: skip
     p.add_argument("--seeds", type=int, default=10, help="held-out seeds per scenario")
-    p.add_argument("--map", action="store_true", help="also the model-error crash rates")
     p.add_argument("--out", default="results/seed-variance.json")
     args = p.parse_args(argv)
     if args.tables:
@@ -173,9 +152,6 @@ def main(argv: list[str] | None = None) -> int:
     records.sort(key=lambda r: (r["learner"], r["scenario"], r["seed"], not r["shipped"]))
     for family in dict.fromkeys(r["scenario"] for r in records):
         benchmark_numbers([r for r in records if r["scenario"] == family], args.seeds)
-    if args.map:
-        for record in records:
-            map_numbers(record, args.seeds)
     print_tables(records)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
