@@ -82,14 +82,30 @@ frigate-waves: &waves
     scenario: frigate-waves-random
 
 # Mariner: a 107 s time constant and a 2.3 deg/s rudder rate, about four times slower than the
-# frigate (27 s, 5 deg/s), so a 200 s horizon (gamma 0.9995 at dt = 0.1 s), two time constants.
-# Training reward sigma 10 times the scenario's, as in configs/sac.yml (a slope out to 150 deg).
+# frigate (27 s, 5 deg/s), and phi0 falls 100-fold over the slowdown. 16 native envs at one
+# decision a step (gamma 0.9995) spun the ship for 218k steps (last round). Here the SAC
+# Mariner recipe of configs/sac.yml: the accel map at scale 0.3 (same yaw acceleration for the
+# same action through the slowdown), decisions held 10 steps (1 s; needs DummyVecEnv, the
+# default --vec), gamma 0.98 per decision (50 s), training sigma x 10; lr 1e-3 and a smaller
+# initial std (lr 3e-4 moved the policy by an approximate KL of 0.002-0.006 a rollout and
+# stayed at a random-seed RMSE near 0.1 rad from 100k decisions on). Shipped
+# models/ppo-mariner-slowdown: best at 164k decisions (861 s at load 5-6), the run stopped at
+# 186k for CPU:
+#   python train.py --algo ppo --scenario mariner-slowdown --eval-every 20480
 mariner-slowdown: &mariner
   <<: *frigate
-  gamma: 0.9995
+  n_envs: 16
+  n_steps: 128
+  n_timesteps: !!float 3e5
+  gamma: 0.98
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  policy_kwargs: "dict(log_std_init=-1.5, net_arch=[64, 64])"
   env_kwargs:
     scenario: mariner-slowdown-random
     reward_sigma: 2.6e-4
+  env_wrapper:
+    - agents.action_map.LearnerAction: {mode: accel, scale: 0.3, repeat: 10}
 
 # RL Zoo looks a block up by env id (`--env ShipCourse-frigate-turns-v0`): each per-scenario id,
 # and the randomized variant's, gets its scenario's block; ShipCourse-v0 is the paper case.

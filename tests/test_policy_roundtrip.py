@@ -81,12 +81,15 @@ def test_loaded_policy_acts_like_the_saved_model(saved):
         obs, _, _, _, info = env.step(got)
 
 
-def test_errors_name_the_field_and_the_choices(saved):
+def test_errors_name_the_field_and_the_choices(saved, tmp_path):
     env = gym.make("ShipCourse-v0", scenario="mariner-slowdown")
+    # A models folder without the Mariner's policy (every family ships one in models/).
+    for scenario in ("paper", "frigate-waves", "frigate-turns"):
+        (tmp_path / f"ppo-{scenario}.zip").write_bytes(b"")
     with pytest.raises(
         FileNotFoundError, match=r"shipped for: frigate-turns, frigate-waves, paper"
     ):
-        policy_path("ppo", env)
+        policy_path("ppo", env, directory=tmp_path)
     with pytest.raises(ValueError, match=r"(?<![A-Za-z])allow_off_scenario="):
         PPOAgent(
             gym.make("ShipCourse-v0", scenario=SCENARIO).unwrapped,
