@@ -136,7 +136,7 @@ search_space:
 # decision = a 0.5 s horizon at 10 ms decisions, small initial std: the base law already tracks).
 residual-paper: &residual
   n_envs: 4
-  n_timesteps: !!float 2e5
+  n_timesteps: 122880  # 3 selections (40,960 decisions each); 200k before
   policy: 'MlpPolicy'
   n_steps: 512
   batch_size: 256
@@ -149,12 +149,17 @@ residual-paper: &residual
   policy_kwargs: "dict(log_std_init=-2.0, net_arch=[64, 64])"
   eval_every: 40960
   n_selection: 8
-  # Base: ZD at gain 200 with its heading error clipped to +-5 mrad (error_limit): the gain
+  # Base: ZD at gain 250 with its heading error clipped to +-4 mrad (error_limit): the gain
   # outruns the drift error up to +-50 % on the canonical episode, the clip bounds the start-up
-  # yaw-rate transient of paper-random's initial errors (about 0.5 rad/s) that made ZD at 50-200
-  # escape in the first 10-30 ms (docs/training.md). Authority 50 rad/s^2.
-  residual_law: {kind: residual, gamma: 200.0, authority: 50.0, power: 1.0, hold: 10,
-                 error_scale: 1.0e-4, error_limit: 0.005}
+  # yaw-rate transient of paper-random's initial errors (about 0.5 rad/s) that made unclipped ZD
+  # at 50-200 escape in the first 10-30 ms; 250 is the largest gain measured that still survives
+  # the map's 1 ms command delay (docs/training.md). Authority 20 rad/s^2 (50 before: canonical
+  # RMSE 1.55e-5 against 1.11e-5 at 20 on seed 0). Training starts at the base (zero_action_init)
+  # and pays action_cost a^2 per interval, so the nominal correction stays near 0.
+  residual_law: {kind: residual, gamma: 250.0, authority: 20.0, power: 1.0, hold: 10,
+                 error_scale: 1.0e-4, error_limit: 0.004}
+  zero_action_init: true
+  action_cost: 1.0
   randomization:
     groups: [[none, 0.0], [phi0, 0.5], [drift, 0.3], [drift_corr, 0.3], [both, 0.2],
              [both_corr, 0.3]]
@@ -166,12 +171,17 @@ gain-paper:
   <<: *residual
   residual_law: {kind: gain, gamma: 50.0, gamma_min: 5.0, gamma_max: 100.0, hold: 10,
                  error_scale: 1.0e-4}
+  n_timesteps: !!float 2e5  # the recipe as shipped (not retrained on the new base)
+  zero_action_init: false
+  action_cost: 0.0
 
 # Ships: dt = 0.1 s, decisions every 0.5 s (hold 5, a 100 s horizon at gamma 0.995); the base is
 # ZD at the ship gain 0.2 rad/s (frigate) or 0.1 rad/s (Mariner: ZD at 0.1 tracks its slowdown
 # best); the authority is about a tenth of the full-rudder yaw acceleration.
 residual-frigate-turns: &residual_ship
   <<: *residual
+  zero_action_init: false  # the ship recipes as shipped (no action cost)
+  action_cost: 0.0
   n_timesteps: !!float 1e5
   gamma: 0.995
   eval_every: 20480

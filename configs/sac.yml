@@ -154,11 +154,14 @@ residual-paper: &residual
   policy_kwargs: "dict(net_arch=[64, 64])"
   eval_every: 5000
   n_selection: 8
-  # The clipped base of configs/ppo.yml (gain 200, error_limit 5 mrad) with authority 10 rad/s^2:
-  # SAC's deterministic action kept a bias of about 0.3, which at 50 rad/s^2 cost 3.6e-4 canonical
-  # RMSE (ZD at 200 alone: 1.35e-5).
-  residual_law: {kind: residual, gamma: 200.0, authority: 10.0, power: 1.0, hold: 10,
-                 error_scale: 1.0e-4, error_limit: 0.005}
+  # The clipped base of configs/ppo.yml (gain 250, error_limit 4 mrad) with authority 10 rad/s^2.
+  # SAC's deterministic action swings to +-1 on the nominal episode when nothing stops it (canonical
+  # RMSE 6.3e-5 with zero_action_init alone, 3.6e-5 with action_cost 0.1; ZD at 250 alone 9.1e-6):
+  # the action layer starts at 0 and the cost a^2 per interval keeps it small.
+  residual_law: {kind: residual, gamma: 250.0, authority: 10.0, power: 1.0, hold: 10,
+                 error_scale: 1.0e-4, error_limit: 0.004}
+  zero_action_init: true
+  action_cost: 1.0
   randomization:
     groups: [[none, 0.0], [phi0, 0.5], [drift, 0.3], [drift_corr, 0.3], [both, 0.2],
              [both_corr, 0.3]]
@@ -169,6 +172,8 @@ residual-paper: &residual
 # the Mariner, decisions every 0.5 s), gamma 0.995 per decision (a 100 s horizon).
 residual-frigate-turns: &residual_ship
   <<: *residual
+  zero_action_init: false  # the ship recipes as shipped (no action cost)
+  action_cost: 0.0
   n_timesteps: !!float 4e4
   gamma: 0.995
   learning_starts: 1000

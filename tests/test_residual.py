@@ -210,3 +210,44 @@ def test_base_agent_is_the_zero_residual_and_zd_without_a_limit():
         a = zd.act(obs, info)
         assert base.act(obs, info)[0] == a[0]
         obs, _, _, _, info = env.step(a)
+
+
+def test_action_cost_is_subtracted_per_control_interval():
+    """Training's action cost: the reward of a decision is the env's, summed over the held
+    intervals, minus ``hold * action_cost * a^2`` (the same ships, the same dynamics)."""
+    from shipcourse.training.residual import ResidualVecEnv
+
+    law = ResidualLaw(gamma=200.0, error_limit=0.005)
+    rewards = []
+    for cost in (0.0, 0.3):
+        env = ResidualVecEnv(law, "paper-random", 2, seed=4, action_cost=cost)
+        env.reset()
+        env.step_async(np.array([[0.5], [-0.2]]))
+        _, r, done, _ = env.step_wait()
+        assert not done.any()
+        rewards.append(r.astype(np.float64))
+        env.close()
+    expected = law.hold * 0.3 * np.array([0.25, 0.04])
+    np.testing.assert_allclose(rewards[0] - rewards[1], expected, rtol=1e-5)
+    with pytest.raises(ValueError, match="action_cost"):
+        ResidualVecEnv(law, "paper-random", 1, action_cost=-1.0)
+
+
+@pytest.mark.parametrize("learner", ["ppo-residual", "sac-residual"])
+def test_zero_action_init_starts_at_the_base_law(learner):
+    """zero_action_init: the untrained deterministic policy outputs a = 0 on any input (the base
+    law); without it SAC's default init does not."""
+    from shipcourse.training.residual import ResidualVecEnv, load_block, make_model
+
+    block = load_block(learner, "paper")
+    law = ResidualLaw.from_dict(block["residual_law"])
+    env = ResidualVecEnv(law, "paper-random", 2, seed=0)
+    obs = np.random.default_rng(0).uniform(-3, 3, (64, POLICY_OBS_SIZE)).astype(np.float32)
+    for zero in (True, False):
+        model = make_model(learner, env, dict(block, zero_action_init=zero), seed=1)
+        action, _ = model.predict(obs, deterministic=True)
+        if zero:
+            assert np.all(action == 0.0)
+        elif learner == "sac-residual":
+            assert np.abs(action).max() > 1e-3
+    env.close()

@@ -17,7 +17,9 @@
   same distribution, through the benchmark's batched rollout on the standard env; the best mean
   return is kept. The canonical episode is evaluated and recorded, never used for selection.
 * Configs: blocks ``residual-SCENARIO`` / ``gain-SCENARIO`` of ``configs/ppo.yml`` and
-  ``configs/sac.yml`` (the SB3 keys plus ``residual_law`` and ``randomization``).
+  ``configs/sac.yml`` (the SB3 keys plus ``residual_law`` and ``randomization``; optionally
+  ``action_cost``, a training-only reward cost ``action_cost * a^2`` per control interval, and
+  ``zero_action_init``, the action layer zeroed so that training starts from the base law).
 """
 
 from __future__ import annotations
@@ -131,8 +133,12 @@ class ResidualVecEnv(VecEnv):
         n_envs: int = 4,
         randomization: Randomization | None = None,
         seed: int = 0,
+        action_cost: float = 0.0,
         **overrides: Any,
     ) -> None:
+        if not (math.isfinite(action_cost) and action_cost >= 0.0):
+            raise ValueError(f"action_cost={action_cost!r}: must be a number >= 0")
+        self.action_cost = float(action_cost)
         self.venv = ShipCourseVectorEnv(num_envs=n_envs, scenario=scenario, **overrides)
         if self.venv.scenario.action_mode != "angle":
             raise ValueError("the residual law commands rudder angles: action_mode must be 'angle'")
@@ -181,10 +187,13 @@ class ResidualVecEnv(VecEnv):
         done = np.zeros(n, dtype=np.bool_)
         reward = np.zeros(n)
         rngs = venv._rngs
+        # Training-only cost of the correction, per control interval: the policy pays for any
+        # action that does not buy accuracy, so its nominal correction stays near 0 (the base).
+        cost = self.action_cost * self._actions**2
         for _ in range(law.hold):
             law.commands(self._actions, batch.info, self._cmd)
             batch.step(self._cmd, rngs, ~done)
-            r = batch.measured[:, M_REWARD]
+            r = batch.measured[:, M_REWARD] - cost
             reward += np.where(done, 0.0, r)
             law.integrate(self._integral, batch.info, self.dt)
             done |= batch.crashed | (batch.steps >= batch.n_steps)
@@ -297,10 +306,35 @@ def make_model(learner: str, env: VecEnv, config: dict[str, Any], seed: int) -> 
     from stable_baselines3 import PPO, SAC
 
     algo = LEARNERS[learner][0]
-    skip = {"residual_law", "randomization", "eval_every", "n_selection", "eval_kwargs"}
+    skip = {
+        "residual_law",
+        "randomization",
+        "eval_every",
+        "n_selection",
+        "eval_kwargs",
+        "action_cost",
+        "zero_action_init",
+    }
     kwargs = model_kwargs({k: v for k, v in config.items() if k not in skip})
     cls = {"ppo": PPO, "sac": SAC}[algo]
-    return cls(config.get("policy", "MlpPolicy"), env, seed=seed, device="cpu", verbose=0, **kwargs)
+    model = cls(
+        config.get("policy", "MlpPolicy"), env, seed=seed, device="cpu", verbose=0, **kwargs
+    )
+    if config.get("zero_action_init", False):
+        zero_action_layer(model)
+    return model
+
+
+def zero_action_layer(model: Any) -> None:
+    """Zero the layer that outputs the action's mean (PPO ``action_net``, SAC ``actor.mu``), so
+    the untrained deterministic policy is exactly the base law (a = 0). SAC's default init
+    leaves a state-dependent offset of a few tenths that short training does not remove."""
+    import torch
+
+    layer = model.actor.mu if hasattr(model, "actor") else model.policy.action_net
+    with torch.no_grad():
+        layer.weight.zero_()
+        layer.bias.zero_()
 
 
 def eval_interval(learner: str, config: dict[str, Any], requested: int | None) -> int:
@@ -334,7 +368,10 @@ def train(
     train_scenario = env_kwargs.pop("scenario", scenario + RANDOM_SUFFIX)
     eval_kwargs = dict(config.get("eval_kwargs", {}))  # e.g. a short horizon in tests
     n_envs = int(config.get("n_envs", 4))
-    env = ResidualVecEnv(law, train_scenario, n_envs, randomization, seed, **env_kwargs)
+    action_cost = float(config.get("action_cost", 0.0))
+    env = ResidualVecEnv(
+        law, train_scenario, n_envs, randomization, seed, action_cost=action_cost, **env_kwargs
+    )
     model = make_model(learner, env, config, seed)
     total = int(timesteps or config.get("n_timesteps", 200_000))
     every = min(eval_interval(learner, config, eval_every), total)
@@ -348,6 +385,7 @@ def train(
         "train_scenario": train_scenario,
         "residual_law": law.to_dict(),
         "randomization": asdict(randomization),
+        "action_cost": action_cost,
         "action_map": asdict(ActionMap()),
         "uses_model": True,
         "config": config,
