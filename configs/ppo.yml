@@ -166,14 +166,13 @@ residual-paper: &residual
   env_kwargs:
     scenario: paper-random
 
-# The gain-scheduling variant: the action picks gamma in [5, 100] (log scale) every 10 ms.
+# The gain-scheduling variant: the action picks gamma in [125, 500] (log scale) every 10 ms on
+# the clipped base of residual-paper (error_limit 4 mrad); a = 0 is gamma 250, that base, where
+# zero_action_init starts it; action_cost 1.0 as there. (Before: gamma in [5, 100], no clip.)
 gain-paper:
   <<: *residual
-  residual_law: {kind: gain, gamma: 50.0, gamma_min: 5.0, gamma_max: 100.0, hold: 10,
-                 error_scale: 1.0e-4}
-  n_timesteps: !!float 2e5  # the recipe as shipped (not retrained on the new base)
-  zero_action_init: false
-  action_cost: 0.0
+  residual_law: {kind: gain, gamma: 250.0, gamma_min: 125.0, gamma_max: 500.0, hold: 10,
+                 error_scale: 1.0e-4, error_limit: 0.004}
 
 # Ships: dt = 0.1 s, decisions every 0.5 s (hold 5, a 100 s horizon at gamma 0.995); the base is
 # ZD at the ship gain 0.2 rad/s (frigate) or 0.1 rad/s (Mariner: ZD at 0.1 tracks its slowdown
