@@ -63,23 +63,44 @@ paper: &paper
     - agents.action_map.LearnerAction: {mode: accel, scale: 0.004}
 
 # Real ship: a turn shows in the heading after tens of seconds (1 s servo, 5 deg/s rate limit,
-# 27 s ship time constant), so a 100 s horizon (gamma 0.999 at dt = 0.1 s).
-# Shipped models/ppo-frigate-turns: --vec native with these 16 envs; best held-out at 1.2M.
+# 27 s ship time constant), so a 100 s horizon. The old-reward policy: --vec native, 16 envs x
+# 256 steps, gamma 0.999, GAE 0.98, lr 3e-4, best at 1.2M steps (the frigate-waves block keeps
+# those settings). On the log reward (docs/training.md "Plain PPO and SAC on the Mariner and the
+# frigate retrains"): native PPO at one decision a step ran at about 450 steps/s on the loaded
+# machine (80k steps in 3.5 min: too slow for 1.2M), so decisions held 5 steps (DummyVecEnv),
+# gamma 0.995 per decision (the same 100 s), lr 1e-3 and log_std_init -1.5 as on the Mariner,
+# training sigma x 10. Shipped models/ppo-frigate-turns: best at 164k decisions (879 s at load
+# 5-6), the run stopped at 166k for CPU:
+#   python train.py --algo ppo --scenario frigate-turns --eval-every 20480
 frigate-turns: &frigate
   <<: *default
   n_envs: 16
+  n_steps: 128
+  n_timesteps: !!float 3e5
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  policy_kwargs: "dict(log_std_init=-1.5, net_arch=[64, 64])"
+  env_kwargs:
+    scenario: frigate-turns-random
+    reward_sigma: 3.5e-4
+  env_wrapper:
+    - agents.action_map.LearnerAction: {mode: angle, power: 1.0, repeat: 5}
+
+# The same ship with waves, wind and sensor noise: the old frigate-turns settings of the shipped
+# models/ppo-frigate-waves (old reward; not retrained this round).
+frigate-waves: &waves
+  <<: *frigate
   n_steps: 256
   n_timesteps: !!float 1.2e6
   gamma: 0.999
   gae_lambda: 0.98
-  env_kwargs:
-    scenario: frigate-turns-random
-
-# The same ship with waves, wind and sensor noise: the frigate-turns settings.
-frigate-waves: &waves
-  <<: *frigate
+  learning_rate: !!float 3e-4
+  policy_kwargs: "dict(log_std_init=-1.0, net_arch=[64, 64])"
   env_kwargs:
     scenario: frigate-waves-random
+  env_wrapper:
+    - agents.action_map.LearnerAction: {mode: angle, power: 1.0}
 
 # Mariner: a 107 s time constant and a 2.3 deg/s rudder rate, about four times slower than the
 # frigate (27 s, 5 deg/s), and phi0 falls 100-fold over the slowdown. 16 native envs at one
