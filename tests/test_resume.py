@@ -26,7 +26,9 @@ TINY = ["--scenario", "frigate-turns", "--env", "horizon=2", "--no-progress"]
 TINY += ["--eval-episodes", "1", "--threads", "1"]
 NORM = "normalize={'norm_obs': True, 'norm_reward': True}"
 # A linear learning-rate schedule, so that the schedule's position is visible in the rate.
-COMMON = ["--hp", "learning_rate=lin_1e-3", "--hp", NORM]
+# One decision a step (the frigate-turns blocks hold decisions 5 steps; the native env holds none).
+ANGLE = "env_wrapper=[{agents.action_map.LearnerAction: {mode: angle, power: 1.0}}]"
+COMMON = ["--hp", "learning_rate=lin_1e-3", "--hp", NORM, "--hp", ANGLE]
 PPO = ["--n-envs", "2", "--timesteps", "256", "--hp", "n_steps=32", "--hp", "batch_size=32"]
 SAC = ["--timesteps", "160", "--hp", "learning_starts=40", "--hp", "batch_size=16"]
 RUNS = {

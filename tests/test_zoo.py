@@ -57,8 +57,9 @@ def test_config_blocks_are_keyed_by_env_id(algo: str) -> None:
 
 # ---- the RL Zoo commands, as a user runs them (tiny budgets: 2 s episodes) ------------------------
 # `--env-kwargs` replaces the block's env_kwargs, so the training scenario is passed again.
-ZOO_ENV = "ShipCourse-frigate-turns-v0"
-ZOO_ENV_KWARGS = ["--env-kwargs", "scenario:'frigate-turns-random'", "horizon:2"]
+# frigate-waves: its block trains one decision a step (frigate-turns holds decisions 5 steps).
+ZOO_ENV = "ShipCourse-frigate-waves-v0"
+ZOO_ENV_KWARGS = ["--env-kwargs", "scenario:'frigate-waves-random'", "horizon:2"]
 
 
 def zoo(module: str, *args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
@@ -80,7 +81,7 @@ def test_zoo_train_uses_the_scenario_block_then_enjoy(tmp_path: Path) -> None:
         "-params", "n_steps:16", "batch_size:64", *ZOO_ENV_KWARGS)  # fmt: skip
     run = logs / "ppo" / f"{ZOO_ENV}_1"
     assert (run / f"{ZOO_ENV}.zip").is_file()
-    # The frigate-turns block, not `default`: 16 envs, gamma 0.999, gae_lambda 0.98, the angle
+    # The frigate-waves block, not `default`: 16 envs, gamma 0.999, gae_lambda 0.98, the angle
     # action map (n_steps and batch_size are the -params overrides that keep the test short).
     saved = dict(yaml.unsafe_load((run / ZOO_ENV / "config.yml").read_text()))
     assert (saved["n_envs"], saved["gamma"], saved["gae_lambda"]) == (16, 0.999, 0.98)
