@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from shipcourse.benchmark.learning_gain import learning_gain
-from shipcourse.benchmark.verdict import analyse, main, render
+from shipcourse.benchmark.verdict import analyse, main, render, versus_all
 
 BASE = "zd:gamma=0.2"
 
@@ -65,3 +65,27 @@ def test_command_writes_the_page_and_the_readme_block(tmp_path):
     text = readme.read_text()
     assert "old" not in text and "docs/verdict.md" in text and text.endswith("rest\n")
     assert main([str(tmp_path / "missing.json")]) == 1
+
+
+def test_versus_pairs_every_learned_row_with_every_scripted_row(tmp_path, capsys):
+    # Hand-computed: learner / zd per seed 0.5, 0.8, 1.0, 0.4 -> geometric mean 0.16^(1/4).
+    eps = [_ep("learner", 10_000 + k, r, learned=True) for k, r in enumerate((1, 1.6, 3, 0.8))]
+    eps += [_ep("zd", 10_000 + k, r) for k, r in enumerate((2, 2, 3, 2))]
+    eps += [_ep(BASE, 10_000 + k, 1.0, crashed=k == 3) for k in range(4)]
+    rows = versus_all({"episodes": eps}, "frigate-turns-random")
+    # scripted rows best first: zd (no crash) before the base (one crash of four)
+    assert [(r["learned"], r["scripted"]) for r in rows] == [("learner", "zd"), ("learner", BASE)]
+    ratio = rows[0]["versus"]["rmse_ratio"]
+    assert abs(ratio["value"] - 0.16**0.25) < 1e-12 and ratio["low"] <= ratio["value"]
+    assert 0.4 <= ratio["low"] and ratio["high"] <= 1.0
+    # against the base: ratios 1, 1.6, 3 over the three pairs both survive; crash change -1/4
+    base = rows[1]["versus"]
+    assert abs(base["rmse_ratio"]["value"] - 4.8 ** (1 / 3)) < 1e-12 and base["n_rmse"] == 3
+    assert base["crash_rate_diff"]["value"] == -0.25
+    path = tmp_path / "results.json"
+    path.write_text(json.dumps({"episodes": eps}))
+    assert main([str(path), "--versus", "frigate-turns-random"]) == 0
+    out = capsys.readouterr().out
+    assert "| `learner` 1.6 | `zd` 2.25 | 4 | 0.6325 [" in out
+    assert main([str(path), "--versus", "paper-random"]) == 1
+    assert "no main-sweep episodes of 'paper-random'" in capsys.readouterr().err

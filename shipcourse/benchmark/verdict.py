@@ -2,6 +2,7 @@
 
     python -m shipcourse.benchmark.verdict results/default/results.json --out docs/verdict.md \\
         --readme README.md
+    python -m shipcourse.benchmark.verdict results/x/results.json --versus mariner-slowdown-random
 
 Per scenario family and map axis of one benchmark run (its ``results.json``): the best learned
 row, its base law, the best scripted row and the physical limit, with the paired comparisons
@@ -19,6 +20,8 @@ law the registry holds (``lqg``, ``mpc`` included once registered), is a scripte
 "Best" is the lowest crash rate, then the lowest mean RMSE. The page says in words where learning
 is significantly better, where it ties and where it loses; ``--readme`` rewrites the README block
 between ``<!-- verdict:start -->`` and ``<!-- verdict:end -->`` with the short answer.
+``--versus SCENARIO`` prints every learned row against every scripted row of one scenario instead
+(:func:`versus_all`).
 """
 
 from __future__ import annotations
@@ -146,6 +149,48 @@ def analyse(results: Mapping[str, Any]) -> list[dict]:
 
 
 VERSUS = {"better": "learned better", "worse": "scripted better", "tie": "tie", "mixed": "mixed"}
+
+
+def versus_all(results: Mapping[str, Any], scenario: str) -> list[dict[str, Any]]:
+    """Every learned row against every scripted row on the main sweep of ``scenario``, paired
+    on the seeds both ran (:func:`compare_cell`), scripted rows best first: the check behind a
+    "learned beats scripted" claim, which must hold against each row, not only the best."""
+    cells = _by_cell(results["episodes"])
+    rows = cells.get((scenario, "main", "", 0.0))
+    if rows is None:
+        have = sorted({k[0] for k in cells if k[1] == "main"})
+        raise ValueError(f"no main-sweep episodes of {scenario!r} (have: {', '.join(have)})")
+    learned = {a: r for a, r in rows.items() if any(_is_learned(e) for e in r.values())}
+    scripted = {a: r for a, r in rows.items() if a not in learned}
+    out = []
+    for agent in sorted(learned, key=lambda a: _score(learned[a])):
+        for other in sorted(scripted, key=lambda a: _score(scripted[a])):
+            seeds = [s for s in learned[agent] if s in scripted[other]]
+            pairs = [(learned[agent][s], scripted[other][s]) for s in seeds]
+            out.append({"learned": agent, "scripted": other,
+                        "learned_text": _row_text(agent, learned[agent]),
+                        "scripted_text": _row_text(other, scripted[other]),
+                        "versus": compare_cell(pairs) if pairs else None})  # fmt: skip
+    return out
+
+
+def versus_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Markdown lines of :func:`versus_all`."""
+    lines = [
+        "| learned | scripted | n | RMSE ratio learned / scripted | crash-rate change | outcome |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        v = r["versus"]
+        if v is None:
+            lines.append(f"| {r['learned_text']} | {r['scripted_text']} | 0 | - | - | - |")
+            continue
+        lines.append(
+            f"| {r['learned_text']} | {r['scripted_text']} | {v['n_seeds']} | "
+            f"{interval_text(v['rmse_ratio'], 4)} | {interval_text(v['crash_rate_diff'], 2)} | "
+            f"{VERSUS[outcome(v)]} |"
+        )
+    return lines
 
 
 def _gain_text(entry: Mapping[str, Any] | None) -> str:
@@ -327,9 +372,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("results", type=Path, help="a run's results.json")
     parser.add_argument("--out", type=Path, help="write the page here (default: print it)")
     parser.add_argument("--readme", type=Path, help="rewrite this file's verdict block")
+    parser.add_argument(
+        "--versus",
+        metavar="SCENARIO",
+        help="instead of the page, print every learned row against every scripted row on "
+        "SCENARIO's main sweep (paired RMSE ratio and crash-rate change, 95 %% intervals)",
+    )
     args = parser.parse_args(argv)
     try:
         results = json.loads(args.results.read_text())
+        if args.versus is not None:
+            print("\n".join(versus_table(versus_all(results, args.versus))))
+            return 0
         page = render(results)
         if args.out is None:
             print(page)
