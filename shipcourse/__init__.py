@@ -9,3 +9,12 @@ the training library, with small shared utilities.
 | ``training`` | ``train.py``: configs, SB3 environments, callbacks, checkpoints         |
 | ``util``     | atomic writes and provenance (package versions, git commit)             |
 """
+
+import os
+
+# One OpenBLAS thread unless the user chose otherwise. Every matrix here is small (the MPC's QP
+# and the Kalman filters are at most tens of rows), where OpenBLAS's extra threads only spin: on
+# the 2-core machine with other work running, one canonical mpc episode on mariner-slowdown took
+# 118 s with the default threads and 6.1 s with one. This runs before numpy loads because
+# train.py, evaluate.py and ``python -m shipcourse...`` import this package first.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -33,8 +33,14 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+# Before numpy and torch load (this module is imported first): one thread each for the tests'
+# small models, inherited by the subprocesses that tests start; OpenBLAS is set by shipcourse.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 import pytest
 from hypothesis import HealthCheck, settings
+
+import shipcourse  # noqa: F401  (one OpenBLAS thread: shipcourse/__init__.py)
 
 #: Set by ``tests/mutmut_numba.py``: the env then runs as plain Python (NUMBA_DISABLE_JIT=1),
 #: and the slowest value tests use shorter episodes and fewer samples (docs/testing.md).

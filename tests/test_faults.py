@@ -149,14 +149,14 @@ EPISODE_KEYS = ("agent", "scenario", "seed", "return", "rmse", "crashed", "t_end
 @pytest.mark.parametrize("workers", ["0", "2"])
 def test_evaluate_sigint_keeps_finished_episodes(workers, tmp_path):
     out = tmp_path / "results"
-    # Batches of 300 full episodes, 6 agents x 4 scenarios of them: minutes of work, the
-    # interrupt comes after the first periodic save (~5 s).
+    # Batches of 300 full episodes, 6 agents x 4 scenarios of them: minutes of work; the
+    # interrupt comes after the first periodic save (every second here instead of 15 s).
     n_seeds, agents = 300, ("zg", "pid", "zd", "azg", "azg-ps", "azg-sinh")
     scenarios = ("frigate-turns-random", "frigate-waves-random", "mariner-slowdown-random",
                  "paper-random")  # fmt: skip
     args = [
         "evaluate.py", "--agents", *agents, "--scenarios", *scenarios,
-        "--seeds", str(n_seeds), "--workers", workers,
+        "--seeds", str(n_seeds), "--workers", workers, "--save-every", "1",
         "--no-robustness", "--no-figures", "--no-progress", "--out", str(out),
     ]  # fmt: skip
     results = out / "results.json"

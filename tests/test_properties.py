@@ -35,6 +35,8 @@ from hypothesis import HealthCheck, given, note, settings
 from hypothesis import strategies as st
 
 from agents import list_agents
+from agents.learned import LEARNED_AGENTS
+from agents.residual import LEARNERS
 from ship_course_env import list_scenarios
 from ship_course_env.reward import reward_bounds
 from ship_course_env.scenario_checks import RANGES, REFERENCE_RANGES, SCHEDULE_RANGES
@@ -285,16 +287,20 @@ def check_info(info: dict[str, Any]) -> None:
         assert math.isfinite(value), (key, value)
 
 
-def check_obs_table(obs: np.ndarray, info: dict[str, Any], sc: Any) -> None:
-    """The observation is what the env docstring's table says (clipped to +-10)."""
-    h, r, a = (np.float64(x) for x in sc.scales())  # a zero scale gives inf/nan: skipped below
+def check_obs_table(obs: np.ndarray, info: dict[str, Any], scales: tuple[float, ...]) -> None:
+    """The observation is what the env docstring's table says (clipped to +-10); ``scales`` is
+    the episode scenario's ``scales()`` (a zero scale gives inf/nan: that entry is skipped)."""
+    h, r, a = (np.float64(x) for x in scales)
     with np.errstate(all="ignore"):
         expected = _obs_expected(info, h, r, a)
     for k, value in enumerate(expected):
         if value is None or not math.isfinite(value):
             continue
-        want = np.float32(min(max(value, -10.0), 10.0))
-        assert obs[k] == pytest.approx(want, rel=1e-5, abs=1e-6), (k, obs[k], value)
+        want = float(np.float32(min(max(value, -10.0), 10.0)))
+        # pytest.approx(want, rel=1e-5, abs=1e-6), written out: approx cost ~0.17 ms a call,
+        # 8 calls a step, about half of every single-env property's time.
+        got = float(obs[k])
+        assert abs(got - want) <= max(1e-5 * abs(want), 1e-6), (k, got, value)
 
 
 def _obs_expected(info: dict[str, Any], h: np.float64, r: np.float64, a: np.float64) -> list:
@@ -319,7 +325,8 @@ def run_episode(
     check_obs(env, obs)
     check_info(info)
     sc = env.unwrapped.episode_scenario
-    check_obs_table(obs, info, sc)
+    scales = sc.scales()
+    check_obs_table(obs, info, scales)
     low, high = reward_bounds(sc.survival_bonus, sc.rudder_penalty)
     trace: list[tuple[Any, ...]] = [(obs.tobytes(), tuple(sorted(info.items())))]
     for value in values:
@@ -339,8 +346,9 @@ def run_episode(
         # Truncation exactly at the horizon, for any dt; time advances by dt per step.
         assert truncated == (not terminated and info["step"] >= sc.n_steps)
         if not terminated:
-            assert info["t"] == pytest.approx(info["step"] * sc.dt, rel=1e-12)
-        check_obs_table(obs, info, sc)
+            want_t = info["step"] * sc.dt  # pytest.approx(want_t, rel=1e-12), written out
+            assert abs(info["t"] - want_t) <= max(1e-12 * abs(want_t), 1e-12), (info["t"], want_t)
+        check_obs_table(obs, info, scales)
         trace.append((obs.tobytes(), reward, terminated, truncated, tuple(sorted(info.items()))))
         if terminated or truncated:
             break
@@ -546,16 +554,27 @@ def test_reset_options_are_valid_or_a_value_error(scenario, options):
 AGENT_NAMES = list_agents()
 
 
+#: Agents whose step costs far more than a law's few microseconds (mpc: a QP, 0.3-1.1 ms a step;
+#: lqg: a Kalman update; learned agents: a network's forward pass, ~0.1 ms) draw episodes this
+#: fraction as long: the same inputs (scenarios, dt, model errors, the start of every schedule),
+#: without thousands of steps of their cost per example.
+SHORT_EPISODE_AGENTS = {
+    "mpc": 0.1,
+    "lqg": 0.25,
+    **dict.fromkeys([*LEARNED_AGENTS, *LEARNERS], 0.25),
+}
+
+
 @st.composite
-def agent_episode(draw, scenario: str) -> dict[str, Any]:
-    """Short episodes: the paper case at dt 1 to 5 ms for up to 3 s, ships for up to 120 s; a
-    plant-model mismatch of up to 20% half of the time."""
+def agent_episode(draw, scenario: str, length: float = 1.0) -> dict[str, Any]:
+    """Short episodes: the paper case at dt 1 to 5 ms for up to 3 s, ships for up to 120 s
+    (times ``length``); a plant-model mismatch of up to 20% half of the time."""
     overrides: dict[str, Any] = {}
     if scenario in PAPER_FAMILY:
         overrides["dt"] = draw(st.sampled_from([1e-3, 2e-3, 5e-3]))
-        overrides["horizon"] = draw(_uniform(0.05, 3.0))
+        overrides["horizon"] = draw(_uniform(0.05, max(0.05, 3.0 * length)))
     else:
-        overrides["horizon"] = draw(_uniform(5.0, 120.0))
+        overrides["horizon"] = draw(_uniform(5.0, max(5.0, 120.0 * length)))
     if draw(st.booleans()):
         overrides["model_error"] = draw(st.tuples(*[_uniform(-0.2, 0.2)] * 3))
     return overrides
@@ -591,7 +610,8 @@ def test_agent_actions_finite_and_in_range_on_every_scenario(agent_name, data, s
     if not scenarios:
         pytest.skip(f"learned agent {agent_name!r}: no model file in models/")
     scenario = data.draw(st.sampled_from(scenarios), label="scenario")
-    overrides = data.draw(agent_episode(scenario), label="overrides")
+    length = SHORT_EPISODE_AGENTS.get(agent_name, 1.0)
+    overrides = data.draw(agent_episode(scenario, length), label="overrides")
     env = make(scenario, **overrides)
     agent = make_agent(agent_name, env)
     obs, info = env.reset(seed=seed)

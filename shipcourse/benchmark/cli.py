@@ -20,7 +20,7 @@ from shipcourse.util.cli import Parser, int_at_least, one_line, positive_float, 
 from shipcourse.util.cluster import CONNECT_TIMEOUT, check_ray_address
 from shipcourse.util.locks import claim_output_dir
 
-from .output import prepare_out_dir
+from .output import SAVE_COST_FACTOR, SAVE_INTERVAL, prepare_out_dir
 from .plan import (
     DEFAULT_SEEDS_RANDOM,
     DT_LEVELS,
@@ -149,6 +149,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="replace the results already in --out",
     )
     parser.add_argument(
+        "--save-every",
+        type=positive_float,
+        default=SAVE_INTERVAL,
+        metavar="SECONDS",
+        help="rewrite the results files every SECONDS during the run (at least "
+        f"{SAVE_COST_FACTOR:g}x the last save's own time), so an interrupted run keeps its "
+        f"finished episodes (default {SAVE_INTERVAL:g})",
+    )
+    parser.add_argument(
         "--robustness",
         action=argparse.BooleanOptionalAction,
         default=None,
@@ -242,6 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 progress=args.progress,
                 make_figures=args.figures,
                 command=command,
+                save_every=args.save_every,
             )
     except ValueError as exc:
         return report(parser.prog, exc)

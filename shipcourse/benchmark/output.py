@@ -19,6 +19,13 @@ from shipcourse.util.csv_text import csv_text
 
 from .statistics import SUMMARY_METRICS, mean_std_ci, summarize
 
+#: Seconds between the periodic rewrites of the results files during a run (``--save-every``).
+SAVE_INTERVAL = 15.0
+#: ... or this many times the last save's duration, whichever is longer: a save of a large run
+#: takes seconds of the parent process, which shares the cores with the workers (at 20 the
+#: saves take at most ~5 % of them; the final files are written at the end, also on Ctrl-C).
+SAVE_COST_FACTOR = 20.0
+
 #: Per-episode numbers of a safety-filtered agent (``safe:SPEC``, agents/safety.py), recorded
 #: as keys of their own in its episode records and summaries.
 FILTER_KEYS = ("intervention_rate", "mean_modification")

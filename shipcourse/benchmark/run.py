@@ -52,7 +52,14 @@ from shipcourse.util.provenance import git_commit, package_versions
 from . import aggregates, report, runner
 from .bounds import attach_regret
 from .learning_gain import learning_gain
-from .output import group_summaries, prepare_out_dir, sort_episodes, write_results
+from .output import (
+    SAVE_COST_FACTOR,
+    SAVE_INTERVAL,
+    group_summaries,
+    prepare_out_dir,
+    sort_episodes,
+    write_results,
+)
 from .plan import (
     AXES,
     DT_LEVELS,
@@ -76,13 +83,6 @@ from .plan import (
 )
 from .protocol import protocol, run_version
 from .runner import run_task, validate_names
-
-#: Seconds between the periodic rewrites of the results files during a run.
-SAVE_INTERVAL = 15.0
-#: ... or this many times the last save's duration, whichever is longer: a save of a large run
-#: takes seconds of the parent process, which shares the cores with the workers (at 20 the
-#: saves take at most ~5 % of them; the final files are written at the end, also on Ctrl-C).
-SAVE_COST_FACTOR = 20.0
 
 
 @dataclass
@@ -206,6 +206,7 @@ def run_evaluation(
     make_figures: bool = True,
     console: Console | None = None,
     command: Sequence[str] | None = None,
+    save_every: float = SAVE_INTERVAL,
 ) -> EvaluationResult:
     """Run ``agents`` x ``scenarios`` x seeds (and the robustness map) and write the results.
 
@@ -218,8 +219,9 @@ def run_evaluation(
     ``compare``: agent pairs for the probability of improvement. ``workers``: processes
     (``None``: one per core; ``0`` or ``1``: in this process); ``ray_address``: the batches
     run as Ray tasks there instead (``"local"``: a Ray started here; :mod:`.distributed`).
-    ``out_dir``: where the files go (``None``: nothing is written). Unknown names or bad overrides raise ``ValueError``; an
-    unwritable ``out_dir`` raises ``OSError`` before any episode runs.
+    ``out_dir``: where the files go (``None``: nothing is written), rewritten every
+    ``save_every`` s. Unknown names or bad overrides raise ``ValueError``; an unwritable
+    ``out_dir`` raises ``OSError`` before any episode runs.
     """
     policies = dict(policies or {})
     requested = sorted({*(agents or []), *policies})  # named rows: they must run (complete)
@@ -232,9 +234,7 @@ def run_evaluation(
         validate_names(agent_names, map_scenarios, extra=tuple(policies))
     base_of, base_where = base_rows(agent_names, scenario_names, policies)
     agent_names, scopes = with_base_rows(agent_names, base_of, base_where)
-    kwargs = dict(env_kwargs or {})
-    if dt is not None:
-        kwargs["dt"] = dt
+    kwargs = {**(env_kwargs or {}), **({"dt": dt} if dt is not None else {})}
     tasks = plan(
         agent_names,
         scenario_names,
@@ -259,7 +259,7 @@ def run_evaluation(
     meta["base_rows"] = {spec: scopes.get(spec, scenario_names) for spec in base_where}
     meta["base_rows_added"] = list(scopes)  # rows the run added (not asked for by --agents)
     meta["map_excluded"] = [a for a in agent_names if robustness and not in_map(a)]
-    run = _Run(meta, out, agent_names, scenario_names, map_names, compare)
+    run = _Run(meta, out, agent_names, scenario_names, map_names, compare, save_every)
     # The protocol this run follows (or departs from: VERSION+custom), for the leaderboard.
     custom_map = tuple(map_scenarios) != tuple(MAP_SCENARIOS)
     version = run_version(seeds, map_seeds, {**kwargs, **({"map": 1} if custom_map else {})})
@@ -313,8 +313,9 @@ class _Run:
         scenario_names: Sequence[str],
         map_names: Sequence[str],
         compare: Sequence[tuple[str, str]] | None,
+        save_every: float = SAVE_INTERVAL,
     ) -> None:
-        self.meta, self.out = meta, out
+        self.meta, self.out, self.save_every = meta, out, save_every
         self.agent_names, self.scenario_names, self.map_names = (
             agent_names,
             scenario_names,
@@ -404,7 +405,7 @@ class _Run:
                             bar.phase("running batches", f"{res['agent']} {res['scenario']}")
                             bar.advance(done, len(batch))
                         # Saves are spaced by their own cost, so a large run is not slowed by them.
-                        wait = max(SAVE_INTERVAL, SAVE_COST_FACTOR * save_cost)
+                        wait = max(self.save_every, SAVE_COST_FACTOR * save_cost)
                         if self.out is not None and time.perf_counter() - last_save > wait:
                             began = time.perf_counter()
                             self.save(final=False)
