@@ -145,11 +145,15 @@ class HeldOutEval(BaseCallback):
         self.history: list[dict[str, float]] = history if history is not None else []
         self._last = 0
         self.last_metrics: dict[str, float] = {}
+        #: Evaluate once before the first update (a warm-started run's cloned policy competes).
+        self.evaluate_at_start = False
 
     def _on_training_start(self) -> None:
         # A resumed run evaluates at the steps an uninterrupted one would (older checkpoints,
         # without the last evaluation's step: counted from the checkpoint).
         self._last = self.num_timesteps if self.last_step is None else self.last_step
+        if self.evaluate_at_start and self.num_timesteps == 0:
+            self.run()
 
     def _on_step(self) -> bool:
         if not self.rollout and self.num_timesteps - self._last >= self.every:

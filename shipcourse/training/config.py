@@ -194,6 +194,12 @@ def _mapping(value: Any) -> str | None:
     return None if value is None or isinstance(value, dict) else "must be a mapping"
 
 
+def _warm_start_check(value: Any) -> str | None:
+    from .warm_start import check_entry  # numpy only: no heavy import
+
+    return check_entry(value)
+
+
 #: Most environment steps of one training run (``n_timesteps``, ``--timesteps``).
 MAX_TIMESTEPS = 10**10
 #: Most training envs of one run (``n_envs``, ``--n-envs``).
@@ -211,6 +217,7 @@ ZOO_KEYS: dict[str, Any] = {
     "env_kwargs": _mapping,
     "policy_kwargs": lambda v: None,  # checked by parse_policy_kwargs
     "_block": lambda v: None,
+    "warm_start": lambda v: _warm_start_check(v),
 }
 COMMON_KEYS: dict[str, Any] = {
     "learning_rate": _schedule,

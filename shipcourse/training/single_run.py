@@ -181,6 +181,8 @@ def build_or_restore(
                 f"config with --hp: the {args.algo} model rejects these hyperparameters: "
                 f"{one_line(exc) or type(exc).__name__}"
             ) from None
+        if "warm_start" in task.config:
+            state["warm_start"] = warm_start_model(args, task, model, action)
         return model, state
     state = read_checkpoint_state(ckpt_dir / "state.json")
     check_checkpoint_files(ckpt_dir, norm is not None)
@@ -218,6 +220,41 @@ def build_or_restore(
         ) from None
     print(f"resuming at step {model.num_timesteps} of {task.total}: {continued}", flush=True)
     return model, state
+
+
+def warm_start_model(
+    args: argparse.Namespace, task: Task, model: Any, action: dict[str, Any]
+) -> dict[str, Any]:
+    """Clone the config's ``warm_start`` teacher into a fresh ``model`` (docs/training.md);
+    the record that labels the run's policies."""
+    from agents.action_map import ActionMap
+
+    from .config import normalize_kwargs
+    from .env import make_vec_env
+    from .warm_start import warm_start
+
+    norm = normalize_kwargs(task.config) or {}
+    if norm.get("norm_obs", True) and normalize_kwargs(task.config) is not None:
+        raise UsageError(
+            "warm_start: needs normalize norm_obs: false (the policy is cloned on the raw "
+            "observation, which VecNormalize's running statistics would then change)"
+        )
+    entry = dict(task.config["warm_start"])
+    if norm.get("norm_reward", True) and normalize_kwargs(task.config) is not None:
+        entry["value"] = 0  # the value targets would be in other units than training's
+    vec = "native" if args.vec == "native" else "dummy"
+    print("warm start: collecting teacher rollouts and cloning them", flush=True)
+    record = warm_start(
+        model,
+        lambda n, seed: make_vec_env(task.train_scenario, n, seed, vec, task.env_kwargs, action),
+        args.scenario,
+        ActionMap(**action),
+        entry,
+        float(task.config.get("gamma", 0.99)),
+        args.seed,
+    )
+    print(f"warm start: {record['samples']} samples, losses {record['losses']}", flush=True)
+    return record
 
 
 def env_spec(args: argparse.Namespace, task: Task, action: dict[str, Any]) -> dict[str, Any]:
@@ -278,6 +315,8 @@ def make_callbacks(
         rollout=rollout,
         last_step=state.get("last_eval_step"),
     )
+    # A warm-started run also scores the cloned policy itself, before any RL update.
+    evaluator.evaluate_at_start = "warm_start" in state and not args.resume
     checkpoint.evaluator = evaluator
     return checkpoint, evaluator
 
@@ -361,6 +400,8 @@ def run_metadata(
     }
     state.setdefault("stages", []).append(stage)
     meta = policy_metadata(args.algo, args.scenario, action_map, task.config, args.seed)
+    if state.get("warm_start"):
+        meta["warm_start"] = state["warm_start"]
     meta.update(
         train_scenario=task.train_scenario,
         env_kwargs=task.env_kwargs,

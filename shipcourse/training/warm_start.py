@@ -1,0 +1,333 @@
+"""Behaviour-cloning warm start of a plain learner from a scripted, observation-only teacher.
+
+A config block's ``warm_start`` entry (train.py, fresh runs only) makes the run start from a
+policy fitted to a teacher's actions instead of from a random network; RL then fine-tunes it and
+the held-out selection also scores the cloned policy itself (step 0). A warm-started policy is
+labelled as such in its metadata (``warm_start``): it is not pure reinforcement learning.
+
+The teacher, :class:`ObservationPD`, is a PD law with drift cancellation that reads only what
+the learner reads, the 8 observation entries, and speaks the learner's action (the ``accel``
+map's ``a``); so a policy network can represent it exactly, and nothing of ``info`` (the true
+phi0, the episode's scales) enters the cloned policy. On ``NAME-random`` the observation's
+scales (the episode's reference peaks ``H, R, A`` and max phi0) are unknown to a memoryless
+policy: the teacher uses the canonical episode's, and ``rate_scale`` (the yaw-rate scale its
+drift estimate assumes) above the canonical ``R`` over-cancels the drift on slow references,
+which damps, where under-cancelling it on fast ones lets the cubic drift escape.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:  # the config check imports this module: keep it light
+    from agents.action_map import ActionMap
+
+#: The ``warm_start`` entry's keys and defaults (gains in 1/s^2 and 1/s, ``steps`` in decisions
+#: per collection env, ``noise`` the std of the executed action's perturbation).
+DEFAULTS: dict[str, float] = {
+    "kp": 20000.0,
+    "kd": 450.0,
+    "rate_scale": 1.0,
+    "rate_limit": 0.6,
+    "steps": 40000,
+    "n_envs": 32,
+    "noise": 0.05,
+    "epochs": 20,
+    "batch_size": 4096,
+    "learning_rate": 1e-3,
+    "value": 1,
+    "critic_steps": 5000,
+}
+#: The SAC actor's log std after cloning (exp(-3) x the authority: about 20 rad/s^2 of noise).
+SAC_LOG_STD = -3.0
+LABEL = "behaviour cloning from the observation-only PD teacher, then RL fine-tuning"
+
+
+@dataclass(frozen=True)
+class ObservationPD:
+    """``u = y_d'' - kp e - kd e' - (phi1 x + phi2 x^3)`` on the observation, as an accel action.
+
+    ``e = H obs[0]``, ``e' = R obs[1]``, ``y_d'' = A obs[4]`` with the canonical scales ``H, R,
+    A``; ``x = rate_scale (obs[1] + obs[3])`` estimates the yaw rate; the action is
+    ``u / authority`` clipped to [-1, 1], ``authority = scale rudder_max max phi0`` being the
+    accel map's yaw acceleration at ``a = 1`` on the canonical episode (Fu et al. 2019's plant
+    ``x2' = phi0 mu + phi1 x2 + phi2 x2^3``; the law is feedback linearization with a PD outer
+    loop, Khalil, *Nonlinear Systems*, Sec. 13.2).
+    """
+
+    kp: float
+    kd: float
+    rate_scale: float
+    rate_limit: float
+    heading_scale: float
+    rate_obs_scale: float
+    accel_scale: float
+    phi1: float
+    phi2: float
+    authority: float
+
+    @classmethod
+    def for_scenario(
+        cls,
+        scenario: str,
+        action_map: ActionMap,
+        kp: float,
+        kd: float,
+        rate_scale: float,
+        rate_limit: float = np.inf,
+    ) -> ObservationPD:
+        """The teacher for ``scenario``'s canonical constants and an ``accel`` action map."""
+        from ship_course_env.scenarios import make_scenario, scenario_family
+
+        if action_map.mode != "accel" or action_map.power != 1.0:
+            raise ValueError(
+                f"warm_start: the teacher acts through the accel map with power 1; the config's "
+                f"action map is mode={action_map.mode!r}, power={action_map.power}"
+            )
+        canonical = make_scenario(scenario_family(scenario))
+        h, r, a = canonical.scales()
+        schedule, phi1, phi2 = canonical.plant()
+        grid = np.linspace(0.0, canonical.horizon, 4001)
+        max_phi0 = max(abs(schedule(float(t))[0]) for t in grid)
+        authority = action_map.scale * canonical.rudder_max * max_phi0
+        return cls(kp, kd, rate_scale, rate_limit, h, r, a, phi1, phi2, authority)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Teacher actions, shape ``(n, 1)``, for observations ``(n, 8)``."""
+        obs = np.asarray(obs, dtype=np.float64)
+        e, de = self.heading_scale * obs[:, 0], self.rate_obs_scale * obs[:, 1]
+        x = self.rate_scale * (obs[:, 1] + obs[:, 3])
+        # PD as a rate loop: the error asks for the error rate -kp/kd e, at most rate_limit.
+        wanted = np.clip(-self.kp / self.kd * e, -self.rate_limit, self.rate_limit)
+        u = (
+            self.accel_scale * obs[:, 4]
+            - self.kd * (de - wanted)
+            - (self.phi1 * x + self.phi2 * x**3)
+        )
+        return np.clip(u / self.authority, -1.0, 1.0)[:, None]
+
+
+def settings(entry: Any) -> dict[str, float]:
+    """The ``warm_start`` entry with defaults filled in; ``ValueError`` naming a bad key."""
+    if not isinstance(entry, dict):
+        raise ValueError(f"warm_start: must be a mapping with keys from {', '.join(DEFAULTS)}")
+    unknown = sorted(set(entry) - set(DEFAULTS))
+    if unknown:
+        raise ValueError(f"warm_start: unknown key(s) {unknown}; allowed: {', '.join(DEFAULTS)}")
+    out = {**DEFAULTS, **entry}
+    for key, value in out.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+            raise ValueError(f"warm_start: {key}={value!r}: must be a number >= 0")
+        if not np.isfinite(value):
+            raise ValueError(f"warm_start: {key}={value!r}: must be finite")
+    for key in ("steps", "n_envs", "epochs", "batch_size"):
+        if out[key] < 1 or out[key] != int(out[key]):
+            raise ValueError(f"warm_start: {key}={out[key]!r}: must be an integer >= 1")
+    return out
+
+
+def check_entry(entry: Any) -> str | None:
+    """Config check (``config.ZOO_KEYS``): None, or what is wrong with the entry."""
+    try:
+        settings(entry)
+    except ValueError as exc:
+        return str(exc).removeprefix("warm_start: ")
+    return None
+
+
+@dataclass
+class Rollouts:
+    """Teacher rollouts, flattened over steps and envs (``n`` samples)."""
+
+    obs: np.ndarray  # (n, 8) observations
+    targets: np.ndarray  # (n, 1) the teacher's clean actions there
+    returns: np.ndarray  # (n,) discounted returns-to-go of the executed actions (NaN: unknown)
+    executed: np.ndarray  # (n, 1) the actions taken (the teacher's, perturbed in half the envs)
+    rewards: np.ndarray  # (n,)
+    next_obs: np.ndarray  # (n, 8) the next observation (the ended episode's last one at an end)
+    dones: np.ndarray  # (n,) an episode ended (crash or horizon)
+    timeouts: np.ndarray  # (n,) it ended at the horizon, not by a crash
+    crashes: int = 0
+
+
+def collect(
+    venv: Any, teacher: ObservationPD, steps: int, noise: float, gamma: float, seed: int
+) -> Rollouts:
+    """Teacher rollouts on ``venv`` (an SB3 VecEnv taking learner actions): ``steps`` decisions
+    of each env. Half the envs act noise-free (the teacher's own states), half with the action
+    perturbed by ``noise`` (states nearby that the student reaches once its actions deviate:
+    DART, Laskey et al. 2017); the targets are always the teacher's clean actions."""
+    rng = np.random.default_rng(seed)
+    obs = venv.reset()
+    n, width = venv.num_envs, obs.shape[1]
+    shape = (steps, n)
+    all_obs, next_obs = np.empty((*shape, width), np.float32), np.empty((*shape, width), np.float32)
+    targets, executed = np.empty((*shape, 1), np.float32), np.empty((*shape, 1), np.float32)
+    rewards, dones, timeouts = np.empty(shape), np.empty(shape, bool), np.zeros(shape, bool)
+    sigma = np.where(np.arange(n) % 2 == 0, 0.0, noise)[:, None]
+    for k in range(steps):
+        a = teacher(obs)
+        all_obs[k], targets[k] = obs, a
+        executed[k] = np.clip(a + sigma * rng.standard_normal(a.shape), -1.0, 1.0)
+        obs, rewards[k], dones[k], infos = venv.step(executed[k])
+        next_obs[k] = obs
+        for i in np.flatnonzero(dones[k]):
+            next_obs[k, i] = infos[i]["terminal_observation"]
+            timeouts[k, i] = bool(infos[i].get("TimeLimit.truncated", False))
+    # Returns-to-go, cut at each episode end (a crash, or the horizon, treated as an end). Where
+    # no end follows within ``tail`` steps of the collection's end, the unknown remainder would
+    # still weigh more than 1e-3 of the return: those targets are NaN (not fitted).
+    tail = int(np.ceil(np.log(1e-3) / np.log(gamma))) if gamma < 1 else steps
+    returns = np.full(shape, np.nan)
+    running, ended = np.zeros(n), np.zeros(n, dtype=bool)
+    for k in range(steps - 1, -1, -1):
+        running = np.where(dones[k], rewards[k], rewards[k] + gamma * running)
+        ended |= dones[k]
+        returns[k] = np.where(ended | (steps - k >= tail), running, np.nan)
+    return Rollouts(
+        all_obs.reshape(-1, width),
+        targets.reshape(-1, 1),
+        returns.reshape(-1),
+        executed.reshape(-1, 1),
+        rewards.reshape(-1),
+        next_obs.reshape(-1, width),
+        dones.reshape(-1),
+        timeouts.reshape(-1),
+        crashes=int((dones & ~timeouts).sum()),
+    )
+
+
+def warm_up_critic(model: Any, data: Rollouts, gradient_steps: int) -> None:
+    """SAC: the teacher's transitions into the replay buffer, then ``gradient_steps`` of SAC's
+    own updates with the actor restored afterwards, so fine-tuning starts from a critic fitted to
+    the cloned policy's neighbourhood instead of a random one (which would drag the actor away
+    in the first updates)."""
+    import copy
+
+    from stable_baselines3.common.logger import Logger
+
+    buffer, n = model.replay_buffer, model.n_envs  # rows are step-major: one step of n envs
+    for i in range(0, len(data.obs) - n + 1, n):
+        rows = slice(i, i + n)
+        infos = [{"TimeLimit.truncated": bool(t)} for t in data.timeouts[rows]]
+        buffer.add(
+            data.obs[rows],
+            data.next_obs[rows],
+            data.executed[rows],
+            data.rewards[rows],
+            data.dones[rows],
+            infos,
+        )
+    if gradient_steps <= 0:
+        return
+    actor = copy.deepcopy(model.actor.state_dict())
+    model.set_logger(Logger(folder=None, output_formats=[]))  # learn() sets the run's own
+    model.train(gradient_steps=gradient_steps, batch_size=model.batch_size)
+    model.actor.load_state_dict(actor)
+    model.actor.optimizer.state.clear()
+
+
+def clone(
+    model: Any,
+    obs: np.ndarray,
+    targets: np.ndarray,
+    returns: np.ndarray,
+    cfg: dict[str, float],
+    seed: int,
+) -> dict[str, float]:
+    """Fit the model's deterministic action to ``targets`` (mean squared error), and PPO's
+    value function to ``returns`` where known (SAC: the actor's log std to ``SAC_LOG_STD``);
+    returns the last batch's losses (``aux``: the value or log-std term)."""
+    import torch as th
+
+    policy = model.policy
+    gen = th.Generator().manual_seed(seed)
+    x = th.as_tensor(obs, dtype=th.float32)
+    y = th.as_tensor(targets, dtype=th.float32)
+    ret = th.as_tensor(returns, dtype=th.float32)
+    is_ppo = hasattr(policy, "value_net")
+    params = list(policy.parameters()) if is_ppo else list(policy.actor.parameters())
+    opt = th.optim.Adam(params, lr=float(cfg["learning_rate"]))
+    batch, losses = int(cfg["batch_size"]), {"action_mse": float("nan"), "aux": 0.0}
+    policy.set_training_mode(True)
+    for _ in range(int(cfg["epochs"])):
+        order = th.randperm(len(x), generator=gen)
+        for start in range(0, len(x), batch):
+            idx = order[start : start + batch]
+            loss_a, loss_v = _losses(policy, is_ppo, x[idx], y[idx], ret[idx], bool(cfg["value"]))
+            opt.zero_grad()
+            (loss_a + loss_v).backward()
+            opt.step()
+            losses = {"action_mse": float(loss_a.detach()), "aux": float(loss_v.detach())}
+    policy.set_training_mode(False)
+    return losses
+
+
+def _losses(
+    policy: Any, is_ppo: bool, x: Any, y: Any, ret: Any, fit_value: bool
+) -> tuple[Any, Any]:
+    """Action MSE of the deterministic policy and, for PPO, the value MSE on known returns."""
+    import torch as th
+
+    if not is_ppo:
+        # SAC: the squashed mean to the target (kept inside the tanh's range), and the log std to
+        # SAC_LOG_STD: an untrained actor's std of about 1 would explore at full authority.
+        mean, log_std, _ = policy.actor.get_action_dist_params(x)
+        loss_a = th.mean((th.tanh(mean) - th.clamp(y, -0.995, 0.995)) ** 2)
+        return loss_a, 1e-2 * th.mean((log_std - SAC_LOG_STD) ** 2)
+    features = policy.extract_features(x, policy.pi_features_extractor)
+    latent_pi, latent_vf = policy.mlp_extractor(features)
+    loss_a = th.mean((policy.action_net(latent_pi) - y) ** 2)
+    known = ~th.isnan(ret)
+    if not fit_value or not bool(known.any()):
+        return loss_a, th.zeros(())
+    value = policy.value_net(latent_vf).squeeze(-1)
+    # Scaled so a value error of the returns' own size weighs like a full-range action error.
+    scale = th.clamp(ret[known].abs().mean(), min=1.0)
+    return loss_a, th.mean(((value[known] - ret[known]) / scale) ** 2)
+
+
+def warm_start(
+    model: Any,
+    make_venv: Callable[[int, int], Any],
+    scenario: str,
+    action_map: ActionMap,
+    entry: dict[str, Any],
+    gamma: float,
+    seed: int,
+) -> dict[str, Any]:
+    """Clone the teacher into ``model`` (in place); the record for the run's metadata.
+
+    ``make_venv(n_envs, seed)`` builds the collection envs (the training scenario and action
+    map, seeded apart from the training envs).
+    """
+    import time
+
+    cfg = settings(entry)
+    teacher = ObservationPD.for_scenario(
+        scenario, action_map, cfg["kp"], cfg["kd"], cfg["rate_scale"], cfg["rate_limit"]
+    )
+    started = time.process_time()
+    # SAC's replay buffer takes one step of all its envs at a time: collect with as many.
+    n_envs = int(model.n_envs if hasattr(model, "replay_buffer") else cfg["n_envs"])
+    venv = make_venv(n_envs, 7_000 + 64 * seed)
+    try:
+        data = collect(venv, teacher, int(cfg["steps"]), cfg["noise"], gamma, seed)
+    finally:
+        venv.close()
+    losses = clone(model, data.obs, data.targets, data.returns, cfg, seed)
+    if hasattr(model, "replay_buffer"):
+        warm_up_critic(model, data, int(cfg["critic_steps"]))
+    return {
+        "label": LABEL,
+        "teacher": asdict(teacher),
+        "settings": cfg,
+        "samples": len(data.obs),
+        "teacher_crashes": data.crashes,
+        "losses": losses,
+        "cpu_s": round(time.process_time() - started, 1),
+    }
