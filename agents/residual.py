@@ -17,7 +17,8 @@ interpretable variant: its action picks the base law's gain for the next ``hold`
 crashes (command delay, +-50 % model errors, sensor noise): no action cost, a large authority, a
 decision every few control intervals, and a frame stack (``stack`` > 1: the policy sees the
 features of its last ``stack`` decisions, newest first, so it can read the lag between its
-commands and the response).
+commands and the response). On the Mariner its law is a gain schedule (kind ``gain`` over the
+ship's ``zd`` row); the law's kind is the policy's, recorded in its metadata.
 
 The policy sees the env's observation (8 entries) and six features of the law, each on a
 symmetric log scale ``sign(x) log(1 + |x| / x0) / log(1 + 1e4)`` so that errors from 1e-5 to
@@ -593,7 +594,8 @@ class PPOGainAgent(ResidualAgent):
 
 
 class PPORobustAgent(ResidualAgent):
-    """PPO residual over ZD trained for command delay, model error and noise (frame stack)."""
+    """PPO over ZD (a residual, or on the Mariner a gain schedule) trained for command delay,
+    model error and noise (frame stack)."""
 
     name = learner = "ppo-robust"
 

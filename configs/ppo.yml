@@ -278,3 +278,42 @@ robust-paper:
     scenario: paper-random
     horizon: 10.0
     random_start_time: 40.0
+
+
+# The robust design on the Mariner (ppo-robust, block robust-mariner-slowdown): gain scheduling
+# over the Mariner's `zd` row (ZD at the ship gain 0.2 rad/s, too fast for a ship that slows to a
+# tenth of its speed): the action picks gamma in [0.05, 0.8] on a log scale every 0.5 s (a = 0 is
+# 0.2, where zero_action_init starts it), with the features of the last 4 decisions (2 s of
+# history, longer than the largest delay), no action cost. Training episodes: a command delay
+# of 0-1 s (whole control steps), a phi0, drift or joint error (+-50 %, +-50 %, +-30 %), heading
+# and yaw-rate sensor noise up to frigate-waves' (0.2 deg, 0.02 deg/s). lr 1e-4 and a small
+# initial std: at 3e-4 (and with the plain learners' 10x training sigma, which lets the rudder
+# penalty win) the selection score fell after its first evaluations (seeds 0 and 1 still
+# collapse after their best evaluation at this rate; seed 2, shipped, is best at the budget).
+#   python -m shipcourse.training.residual --learner ppo-robust --scenario mariner-slowdown --seed S
+robust-mariner-slowdown:
+  n_envs: 8
+  n_timesteps: 737280
+  policy: 'MlpPolicy'
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  learning_rate: !!float 1e-4
+  gamma: 0.995
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(log_std_init=-1.5, net_arch=[64, 64])"
+  eval_every: 20480
+  n_selection: 24
+  residual_law: {kind: gain, gamma: 0.2, gamma_min: 0.05, gamma_max: 0.8, hold: 5,
+                 error_scale: 2.6e-5, stack: 4}
+  zero_action_init: true
+  action_cost: 0.0
+  randomization:
+    groups: [[none, 0.0], [phi0, 0.5], [drift, 0.5], [both, 0.3]]
+    action_delay: 1.0
+    yaw_noise_std: 0.0035
+    yaw_rate_noise_std: 0.00035
+  env_kwargs:
+    scenario: mariner-slowdown-random
