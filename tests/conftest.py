@@ -90,10 +90,19 @@ def pytest_configure(config: pytest.Config) -> None:
     if settings().derandomize:
         return
     seed = config.getoption("hypothesis_seed", None)
-    if seed is None:
+    worker_input = getattr(config, "workerinput", None)  # a pytest-xdist worker
+    if worker_input is not None:
+        seed = worker_input["hypothesis_seed"]  # the one the controller drew and printed
+    elif seed is None:
         seed = random.SystemRandom().randrange(2**32)
-        config.option.hypothesis_seed = str(seed)
+    config.option.hypothesis_seed = str(seed)
     _SEED = int(seed)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node: Any) -> None:
+    # pytest-xdist, in the controller: every worker draws with the session's one seed.
+    node.workerinput["hypothesis_seed"] = _SEED
 
 
 def _seed_text() -> str:
@@ -127,6 +136,19 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
     test = getattr(item, "obj", None)
     if report.failed and call.when == "call" and hasattr(test, "hypothesis"):
         report.sections.append(("hypothesis seed", f"seed {_seed_text()}: {item.nodeid}"))
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    output = getattr(session.config, "workeroutput", None)  # a pytest-xdist worker
+    if output is not None:
+        output["hypothesis_counts"] = dict(_COUNTS)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node: Any, error: Any) -> None:
+    # pytest-xdist, in the controller: add up the counts each worker sent back.
+    for name, count in getattr(node, "workeroutput", {}).get("hypothesis_counts", {}).items():
+        _COUNTS[name] += count
 
 
 def pytest_terminal_summary(terminalreporter) -> None:
@@ -205,7 +227,12 @@ def tiny_frigate_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     # Tests marked ``ray`` run last (in their order): the session's Ray instance starts with the
     # first of them, so no test before them forks benchmark workers from a process that runs
-    # Ray's threads.
+    # Ray's threads. Under pytest-xdist they are one group (``--dist loadgroup``): one worker
+    # runs them all, one Ray instance; being last, the group is the last work handed out.
+    parallel = config.pluginmanager.hasplugin("xdist")
+    for item in items:
+        if parallel and item.get_closest_marker("ray") is not None:
+            item.add_marker(pytest.mark.xdist_group("ray"))
     items.sort(key=lambda item: item.get_closest_marker("ray") is not None)
 
 

@@ -89,6 +89,7 @@ def registered(monkeypatch):
     Interrupts.episodes = 0
 
 
+@pytest.mark.slow
 def test_small_run_writes_files_with_keys(registered, tmp_path):
     out = tmp_path / "run"
     res = run_evaluation(
@@ -183,6 +184,7 @@ def test_dead_worker_fails_its_episodes_instead_of_hanging(registered, tmp_path)
     assert json.loads((tmp_path / "results.json").read_text())["failed"]
 
 
+@pytest.mark.slow
 def test_robustness_map(registered, tmp_path):
     res = run_evaluation(
         ["t-zero"],
@@ -256,6 +258,7 @@ def test_deterministic_scenarios_run_once_with_zero_interval(registered, tmp_pat
     assert stat["std"] == 0.0 and stat["ci95"] == 0.0 and stat["mean"] == 3993.123456789
 
 
+@pytest.mark.slow
 def test_policy_option_runs_a_plain_sb3_zip(tmp_path):
     sb3 = pytest.importorskip("stable_baselines3")
     env = gym.make("ShipCourse-v0", scenario="frigate-turns", horizon=20.0)
@@ -284,6 +287,7 @@ def test_policy_option_runs_a_plain_sb3_zip(tmp_path):
     assert parse_policy_args([f"dir={tmp_path}"]) == {"dir/mine": str(path)}
 
 
+@pytest.mark.slow
 def test_policy_option_runs_a_residual_policy_file(tmp_path):
     # A residual learner's file (a training run's best.zip) under another name: the same
     # episodes as the shipped agent it copies (before, it loaded as a plain policy and failed
@@ -354,6 +358,7 @@ def test_skipped_agent_counts_its_episodes(registered):
     assert [(s["scenario"], s["episodes"]) for s in res.skipped] == [("frigate-turns-random", 3)]
 
 
+@pytest.mark.slow
 def test_default_workers_are_one_per_core(registered, tmp_path, monkeypatch):
     """``workers=None`` asks for one process per core (a pool of at least 2 for one batch)."""
     monkeypatch.setattr(os, "cpu_count", lambda: 3)

@@ -380,6 +380,7 @@ def test_policy_and_checkpoint_files_are_written_atomically(tmp_path, monkeypatc
     assert (_snapshot(tmp_path), _snapshot(tmp_path / "ckpt")) == before
 
 
+@pytest.mark.slow
 def test_every_evaluate_output_is_written_through_a_rename(tmp_path, monkeypatch):
     """For each file an evaluation writes: a crash just before publishing that file leaves its
     previous version intact (found results.md written in place; fixed by its owner)."""

@@ -162,7 +162,11 @@ def _command(n: int | None, dt: float) -> np.ndarray:
     return ship_command(min(n, SHORT) if SHORT else n, dt)
 
 
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize(
+    "name",
+    # The ships' cases integrate hundreds of seconds with the reference solver: slow.
+    [n if CASES[n][0] == "paper" else pytest.param(n, marks=pytest.mark.slow) for n in CASES],
+)
 def test_env_matches_oracle(name: str) -> None:
     scenario, overrides, plant_kw, n, measured = CASES[name]
     command = _command(n, plant_kw["dt"])

@@ -14,6 +14,9 @@ import pytest
 
 from shipcourse import paper
 
+#: The paper's 40 s episodes at dt = 1 ms (40,000 steps each, seven controllers): seconds of CPU.
+pytestmark = pytest.mark.slow
+
 AT_1MS = ("zg", "azg", "azg-ps", "azg-sinh", "azg-comp", "azg-literal", "zd")
 
 

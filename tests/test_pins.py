@@ -28,8 +28,10 @@ import agents
 DOC = json.loads(PINS.read_text())
 PINNED = sorted((a, s) for a, per in DOC["pins"].items() for s in per)
 LEARNED = {"ppo", "sac"}
-#: Pins that take minutes (a learned policy's forward pass or a QP every step): marked slow.
+#: Pins that take seconds, marked slow: a learned policy's forward pass or a QP every step, and
+#: every agent on the paper case (40,000 steps of 1 ms).
 SLOW = LEARNED | {"mpc"}
+SLOW_SCENARIOS = {"paper"}
 
 
 def test_every_agent_and_scenario_is_pinned():
@@ -49,7 +51,10 @@ def test_every_shipped_policy_is_pinned_as_an_episode():
 
 @pytest.mark.parametrize(
     "agent, scenario",
-    [pytest.param(a, s, marks=pytest.mark.slow) if a in SLOW else (a, s) for a, s in PINNED],
+    [
+        pytest.param(a, s, marks=pytest.mark.slow) if a in SLOW or s in SLOW_SCENARIOS else (a, s)
+        for a, s in PINNED
+    ],
 )
 def test_canonical_episode_matches_its_pin(agent, scenario):
     expected = DOC["pins"][agent][scenario]

@@ -25,6 +25,7 @@ def test_rgb_frames_follow_the_episode():
     env.close()
 
 
+@pytest.mark.slow
 def test_record_video(tmp_path):
     pytest.importorskip("moviepy")
     from gymnasium.wrappers import RecordVideo

@@ -195,6 +195,7 @@ def test_batched_act_only_agent_on_a_noisy_ship_equals_single():
         np.testing.assert_array_equal(got.columns, want.columns)
 
 
+@pytest.mark.slow
 def test_a_run_with_the_floor_and_a_reference_agent_draws_the_performance_profile(tmp_path):
     """The profile figure is drawn exactly when the aggregates have scores: with the floor agent
     ('zero') and a reference agent (killed run._figures__mutmut_44, the profile key misspelt)."""
