@@ -224,15 +224,40 @@ def tiny_frigate_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out / "final.zip"
 
 
+#: Session fixtures that cost seconds to build: under pytest-xdist their users share a worker.
+_SHARED_SESSION_FIXTURES = {
+    "tiny_paper_policy": "tiny-policies",
+    "tiny_frigate_policy": "tiny-policies",
+}
+
+
+def _xdist_group(item: pytest.Item) -> str | None:
+    """The worker group of ``item``: ``ray``; the users of one costly session fixture; the tests
+    of a module that share a module-scoped fixture (built once, on one worker, not once per
+    worker that runs one of them)."""
+    if item.get_closest_marker("ray") is not None:
+        return "ray"
+    for name in item.fixturenames:
+        if name in _SHARED_SESSION_FIXTURES:
+            return _SHARED_SESSION_FIXTURES[name]
+    info = getattr(item, "_fixtureinfo", None)  # pytest's own record of the item's fixtures
+    for defs in info.name2fixturedefs.values() if info is not None else ():
+        if defs and defs[-1].scope == "module":
+            return item.module.__name__
+    return None
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     # Tests marked ``ray`` run last (in their order): the session's Ray instance starts with the
     # first of them, so no test before them forks benchmark workers from a process that runs
-    # Ray's threads. Under pytest-xdist they are one group (``--dist loadgroup``): one worker
-    # runs them all, one Ray instance; being last, the group is the last work handed out.
-    parallel = config.pluginmanager.hasplugin("xdist")
-    for item in items:
-        if parallel and item.get_closest_marker("ray") is not None:
-            item.add_marker(pytest.mark.xdist_group("ray"))
+    # Ray's threads. Under pytest-xdist (``--dist loadgroup``) each group runs on one worker:
+    # the ray tests (one Ray instance; last in the queue, so the last work handed out) and the
+    # tests that share a costly fixture.
+    if config.pluginmanager.hasplugin("xdist"):
+        for item in items:
+            group = _xdist_group(item)
+            if group is not None:
+                item.add_marker(pytest.mark.xdist_group(group))
     items.sort(key=lambda item: item.get_closest_marker("ray") is not None)
 
 
