@@ -44,6 +44,18 @@ default: &default
 #     phi0_level: 1000.0, phi0_offset: 1.01}'
 #   python train.py $C --resume --timesteps 1100000 --hp 'env_kwargs={scenario: paper-random,
 #     phi0_level: 1000.0, phi0_offset: 1.01}'
+# Those stages are pure RL. The shipped models/ppo-paper is NOT: a warm start (behaviour cloning
+# of the observation-only PD teacher, shipcourse/training/warm_start.py; labelled `warm_start` in
+# its metadata), then PPO fine-tuning on paper-random from t = 0 with this block's settings and
+# the overrides below (no normalization: the value is fitted on raw returns; lr 1e-4, clip 0.1,
+# exp(-3) x 402 = 20 rad/s^2 of exploration noise). Seeds 0-2, seed 0 shipped (selection 29,109
+# at 803k; canonical 2.94e-3, paper-random 4.57e-3 with seed 10008 crashing; docs/training.md):
+#   python train.py --algo ppo --scenario paper --vec native --seed S --timesteps 1000000
+#     --eval-every 200000 --eval-episodes 3 --hp normalize=false
+#     --hp 'env_kwargs={scenario: paper-random}' --hp learning_rate=1e-4 --hp clip_range=0.1
+#     --hp 'policy_kwargs=dict(log_std_init=-3.0, net_arch=[64, 64])'
+#     --hp 'warm_start={kp: 20000, kd: 450, rate_scale: 1.0, rate_limit: 0.6, steps: 40000,
+#     n_envs: 32, noise: 0.05, epochs: 20}'
 paper: &paper
   <<: *default
   n_envs: 32
