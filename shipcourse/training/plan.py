@@ -77,7 +77,9 @@ def parse_seeds(items: Sequence[str]) -> list[int]:
             raise ValueError(
                 f"--seeds {item!r}: expected an integer >= 0 or a range LOW-HIGH"
             ) from None
-        if not values or min(values) < 0 or max(values) > MAX_SEED:
+        # values[0] and values[-1], not min() and max(): those walk a range one by one (6 s for
+        # --seeds 0-99999999 before the count check below refused it).
+        if not values or values[0] < 0 or values[-1] > MAX_SEED:
             raise ValueError(
                 f"--seeds {item!r}: seeds are integers in [0, {MAX_SEED}], ranges LOW-HIGH with "
                 "LOW <= HIGH"
