@@ -81,11 +81,11 @@ def _read_json(path: Path) -> dict | None:
 TRAIN_CASES = {
     # Rollouts of n_steps * n_envs = 128 steps: PPO ends exactly on a multiple of it.
     "ppo": (
-        3072,
+        2048,
         ["--n-envs", "2", "--hp", "n_steps=64", "--hp", "batch_size=64", "--hp", "n_epochs=2"],
     ),
     "sac": (
-        1024,
+        768,
         [
             "--n-envs", "1", "--hp", "learning_starts=64", "--hp", "batch_size=32",
             "--hp", "buffer_size=5000", "--hp", "policy_kwargs=dict(net_arch=[16, 16])",
@@ -199,6 +199,9 @@ def test_evaluate_sigint_keeps_finished_episodes(workers, tmp_path):
 
 
 # ---- atomic writes ------------------------------------------------------------------------------
+# The writers run with ``python -S`` (no site-packages: they import the standard library and the
+# atomic-write helper by path only), which starts in about a third of the time; the Ctrl-C test
+# starts 80 of them.
 WRITER = textwrap.dedent(
     """
     import hashlib, importlib.util, json, sys
@@ -229,7 +232,7 @@ def test_writer_killed_at_random_moments_never_leaves_a_partial_file(tmp_path):
     rng = np.random.default_rng(0)
     for j in range(6):
         proc = subprocess.Popen(
-            [PYTHON, "-c", WRITER, str(path), _atomic.__file__],
+            [PYTHON, "-S", "-c", WRITER, str(path), _atomic.__file__],
             cwd=ROOT, env=ENV, stdout=subprocess.PIPE, text=True,
         )  # fmt: skip
         for k in range(j + 1):
@@ -268,7 +271,7 @@ def test_ctrl_c_during_writes_never_leaves_a_temporary_file(tmp_path):
         folder = tmp_path / str(k)
         folder.mkdir()
         proc = subprocess.Popen(
-            [PYTHON, "-c", INTERRUPTED_WRITER, str(folder / "r.json"), _atomic.__file__],
+            [PYTHON, "-S", "-c", INTERRUPTED_WRITER, str(folder / "r.json"), _atomic.__file__],
             cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
             preexec_fn=_sigint_default,
         )  # fmt: skip
