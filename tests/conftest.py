@@ -47,7 +47,7 @@ import shipcourse  # noqa: F401  (one OpenBLAS thread: shipcourse/__init__.py)
 MUTATION = os.environ.get("SHIPCOURSE_MUTATION", "") == "1"
 
 CI_EXAMPLES = 100
-DEV_EXAMPLES = 15  # new random inputs on every local run; CI keeps 100, derandomized
+DEV_EXAMPLES = 30
 THOROUGH_EXAMPLES = 1000
 
 _COMMON = {
