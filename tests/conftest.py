@@ -28,6 +28,7 @@ import json
 import os
 import random
 import re
+import sys
 from collections import defaultdict
 from collections.abc import Iterator
 from pathlib import Path
@@ -235,7 +236,7 @@ def _xdist_group(item: pytest.Item) -> str | None:
     """The worker group of ``item``: ``ray``; the users of one costly session fixture; the tests
     of a module that share a module-scoped fixture (built once, on one worker, not once per
     worker that runs one of them)."""
-    if item.get_closest_marker("ray") is not None:
+    if item.get_closest_marker("ray") is not None or item.get_closest_marker("forks") is not None:
         return "ray"
     for name in item.fixturenames:
         if name in _SHARED_SESSION_FIXTURES:
@@ -247,18 +248,48 @@ def _xdist_group(item: pytest.Item) -> str | None:
     return None
 
 
+def _order(item: pytest.Item) -> int:
+    # Under pytest-xdist: the ray group first (its forking tests, then its ray tests), so the
+    # other worker starts on the rest at once and no worker waits for it at the end. In one
+    # process: the ray tests last. Either way no test forks after Ray's threads started.
+    ray = item.get_closest_marker("ray") is not None
+    forks = item.get_closest_marker("forks") is not None
+    if item.config.pluginmanager.hasplugin("xdist") and item.config.getoption("numprocesses"):
+        return 0 if forks else (1 if ray else 2)
+    return 1 if ray else 0
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    # Tests marked ``ray`` run last (in their order): the session's Ray instance starts with the
-    # first of them, so no test before them forks benchmark workers from a process that runs
-    # Ray's threads. Under pytest-xdist (``--dist loadgroup``) each group runs on one worker:
-    # the ray tests (one Ray instance; last in the queue, so the last work handed out) and the
-    # tests that share a costly fixture.
+    # Under pytest-xdist (``--dist loadgroup``) each group runs on one worker: the ray tests
+    # with the tests that fork the pytest process (one Ray instance; the forks before it) and
+    # the tests that share a costly fixture.
     if config.pluginmanager.hasplugin("xdist"):
         for item in items:
             group = _xdist_group(item)
             if group is not None:
                 item.add_marker(pytest.mark.xdist_group(group))
-    items.sort(key=lambda item: item.get_closest_marker("ray") is not None)
+    items.sort(key=_order)
+
+
+_FORKED_AFTER_RAY: list[str] = []
+
+
+def _fork_guard() -> None:
+    # A fork of a process that runs Ray's threads can deadlock the child: record it.
+    ray = sys.modules.get("ray")
+    if ray is not None and getattr(ray, "is_initialized", lambda: False)():
+        _FORKED_AFTER_RAY.append(os.environ.get("PYTEST_CURRENT_TEST", "?"))
+
+
+os.register_at_fork(before=_fork_guard)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item: pytest.Item) -> None:
+    if _FORKED_AFTER_RAY:
+        where = _FORKED_AFTER_RAY.pop()
+        _FORKED_AFTER_RAY.clear()
+        pytest.fail(f"forked after Ray started in this process ({where}): mark it forks")
 
 
 @pytest.fixture(scope="session")

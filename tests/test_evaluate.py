@@ -90,6 +90,7 @@ def registered(monkeypatch):
 
 
 @pytest.mark.slow
+@pytest.mark.forks
 def test_small_run_writes_files_with_keys(registered, tmp_path):
     out = tmp_path / "run"
     res = run_evaluation(
@@ -175,6 +176,7 @@ def test_unbuildable_agent_is_skipped_and_failure_reported(registered, tmp_path)
     assert doc["skipped"][0]["agent"] == "t-nopolicy" and doc["failed"][0]["agent"] == "t-nan"
 
 
+@pytest.mark.forks
 def test_dead_worker_fails_its_episodes_instead_of_hanging(registered, tmp_path):
     res = run_evaluation(
         ["t-dies"], [SCENARIO], 2, env_kwargs=SHORT, workers=2, out_dir=tmp_path, progress=False
@@ -359,6 +361,7 @@ def test_skipped_agent_counts_its_episodes(registered):
 
 
 @pytest.mark.slow
+@pytest.mark.forks
 def test_default_workers_are_one_per_core(registered, tmp_path, monkeypatch):
     """``workers=None`` asks for one process per core (a pool of at least 2 for one batch)."""
     monkeypatch.setattr(os, "cpu_count", lambda: 3)

@@ -96,6 +96,7 @@ TRAIN_CASES = {
 
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", sorted(TRAIN_CASES))
+@pytest.mark.forks
 def test_train_killed_with_sigkill_resumes_to_the_total(algo, tmp_path):
     total, extra = TRAIN_CASES[algo]
     out = tmp_path / "run"
@@ -147,6 +148,7 @@ EPISODE_KEYS = ("agent", "scenario", "seed", "return", "rmse", "crashed", "t_end
 
 @pytest.mark.slow
 @pytest.mark.parametrize("workers", ["0", "2"])
+@pytest.mark.forks
 def test_evaluate_sigint_keeps_finished_episodes(workers, tmp_path):
     out = tmp_path / "results"
     # Batches of 300 full episodes, 6 agents x 4 scenarios of them: minutes of work; the
@@ -261,6 +263,7 @@ INTERRUPTED_WRITER = textwrap.dedent(
 
 
 @pytest.mark.slow
+@pytest.mark.forks
 def test_ctrl_c_during_writes_never_leaves_a_temporary_file(tmp_path):
     """SIGINT at random moments of a write loop: no stray ``.tmp`` file, ever. With
     ``tempfile.mkstemp`` (name known only after the file exists) about 1 run in 20 left one
