@@ -128,6 +128,14 @@ def _wait_gone(pid: int, guard: float = 30.0) -> bool:
     return False
 
 
+def _pid_of_a_killed_parent(code: str) -> int:
+    """Run ``code`` (which prints a pid, then SIGKILLs itself) in a fresh interpreter; the pid."""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})  # fmt: skip
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    return int(proc.stdout.split()[0])
+
+
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork here")
 def test_a_killed_run_leaves_no_lock_while_its_forked_child_lives(tmp_path):
     out = tmp_path / "out"
@@ -142,10 +150,7 @@ def test_a_killed_run_leaves_no_lock_while_its_forked_child_lives(tmp_path):
         "print(child, flush=True)\n"
         "os.kill(os.getpid(), signal.SIGKILL)\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})  # fmt: skip
-    assert proc.returncode == -signal.SIGKILL, proc.stderr
-    child = int(proc.stdout.split()[0])
+    child = _pid_of_a_killed_parent(code)
     try:
         assert _pid_alive(child)  # the orphan still runs ...
         RunDirLock(out).acquire().release()  # ... and the folder is free
@@ -165,10 +170,7 @@ def test_pool_workers_die_with_their_parent(tmp_path):
         "pool.submit(time.sleep, 60)\n"
         "os.kill(os.getpid(), signal.SIGKILL)\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})  # fmt: skip
-    assert proc.returncode == -signal.SIGKILL, proc.stderr
-    worker = int(proc.stdout.split()[0])
+    worker = _pid_of_a_killed_parent(code)
     gone = _wait_gone(worker)
     if not gone:
         os.kill(worker, signal.SIGKILL)

@@ -17,7 +17,7 @@ from pathlib import Path
 import agents
 import ship_course_env
 from shipcourse.util.cli import Parser, int_at_least, one_line, positive_float, report
-from shipcourse.util.cluster import CONNECT_TIMEOUT, check_ray_address
+from shipcourse.util.cluster import add_ray_timeout_option, check_ray_address
 from shipcourse.util.locks import claim_output_dir
 
 from .output import SAVE_COST_FACTOR, SAVE_INTERVAL, prepare_out_dir
@@ -127,14 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
         "'auto', or 'local' for a Ray started here) instead of --workers processes; the same "
         "results files (docs/scale-out.md)",
     )
-    parser.add_argument(
-        "--ray-timeout",
-        type=positive_float,
-        default=CONNECT_TIMEOUT,
-        metavar="SECONDS",
-        help="how long to wait for the cluster at --ray-address to answer before giving up "
-        f"(default {CONNECT_TIMEOUT:g})",
-    )
+    add_ray_timeout_option(parser)
     parser.add_argument(
         "--out",
         type=Path,

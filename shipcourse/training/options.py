@@ -10,8 +10,8 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from shipcourse.util.cli import Parser, choice_of, int_at_least, key_value_text, positive_float
-from shipcourse.util.cluster import CONNECT_TIMEOUT
+from shipcourse.util.cli import Parser, choice_of, int_at_least, key_value_text
+from shipcourse.util.cluster import add_ray_timeout_option
 
 from .config import ALGOS, MAX_ENVS, MAX_TIMESTEPS, VEC_KINDS
 
@@ -181,14 +181,7 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
         help="join this Ray cluster (host:port of `ray start --head`, or 'auto'); "
         "default: start Ray locally on this machine's cores",
     )
-    g.add_argument(
-        "--ray-timeout",
-        type=positive_float,
-        default=CONNECT_TIMEOUT,
-        metavar="SECONDS",
-        help="how long to wait for the cluster at --ray-address to answer before giving up "
-        f"(default {CONNECT_TIMEOUT:g})",
-    )
+    add_ray_timeout_option(g)
     g.add_argument(
         "--tune",
         type=int,

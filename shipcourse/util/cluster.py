@@ -7,8 +7,23 @@ import socket
 from collections.abc import Iterator
 from typing import Any
 
+from .cli import positive_float
+
 #: Seconds to wait for a cluster at ``--ray-address`` to answer (``--ray-timeout``).
 CONNECT_TIMEOUT = 5.0
+
+
+def add_ray_timeout_option(parser: Any) -> None:
+    """``--ray-timeout SECONDS`` on ``parser`` (or an argument group): the one declaration that
+    train.py and evaluate.py share."""
+    parser.add_argument(
+        "--ray-timeout",
+        type=positive_float,
+        default=CONNECT_TIMEOUT,
+        metavar="SECONDS",
+        help="how long to wait for the cluster at --ray-address to answer before giving up "
+        f"(default {CONNECT_TIMEOUT:g})",
+    )
 
 
 def check_ray_address(address: str | None, timeout: float = CONNECT_TIMEOUT) -> None:
