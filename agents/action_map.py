@@ -65,7 +65,9 @@ class ActionMap:
         Works on one env (``action`` (1,), ``observation`` (8,)) and on a batch (``(n, 1)``,
         ``(n, 8)``).
         """
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        # np.minimum/np.maximum, not np.clip: the same numbers (NaN included) at a third of the
+        # cost on one env's (1,) action, which a learned agent converts every step.
+        a = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
         if self.mode == "angle":
             out = self.scale * np.sign(a) * np.abs(a) ** self.power
         elif self.mode == "accel":
@@ -75,7 +77,7 @@ class ActionMap:
         else:
             previous = np.asarray(observation, dtype=np.float64)[..., OBS_LAST_ACTION]
             out = previous.reshape(a.shape) + a * self.rate * dt / rudder_max
-        return np.clip(out, -1.0, 1.0).astype(np.float32)
+        return np.minimum(np.maximum(out, -1.0), 1.0).astype(np.float32)
 
 
 def scenario_constants(env: gym.Env) -> tuple[float, float]:

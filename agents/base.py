@@ -106,12 +106,21 @@ class Agent(ABC):
 LAW_KEYS = tuple(k for k in INFO_CONTRACT_KEYS if k not in ("t", "error"))
 
 
+_LAW_COLUMNS = np.array([INFO_COLUMN[key] for key in LAW_KEYS])
+
+
 def info_matrix(info: Mapping[str, Any], n: int) -> np.ndarray:
     """The ``(n, N_INFO)`` float matrix of ``info`` (a single env's dict or a vector env's):
     the columns of ``LAW_KEYS`` filled, a missing one a ``KeyError`` naming it."""
     out = np.zeros((n, N_INFO))
-    for key in LAW_KEYS:
-        out[:, INFO_COLUMN[key]] = info[key]
+    values = [info[key] for key in LAW_KEYS]
+    try:
+        # One assignment (a scripted agent's act calls this every step): floats give a
+        # (keys,) row, a vector env's (n,) arrays a (keys, n) block.
+        out[:, _LAW_COLUMNS] = np.array(values, dtype=np.float64).T
+    except ValueError:  # scalars mixed with arrays: broadcast column by column
+        for key, value in zip(LAW_KEYS, values, strict=True):
+            out[:, INFO_COLUMN[key]] = value
     return out
 
 
@@ -141,6 +150,7 @@ class LawAgent(Agent):
         self.state = np.zeros((self.num_envs, self.STATE_SIZE))
         self.counters = np.zeros((self.num_envs, max(1, len(self.STAT_KEYS))))
         self._out = np.zeros(self.num_envs)
+        self._every_ship = np.ones(self.num_envs, dtype=np.bool_)
 
     def reset(self) -> None:
         """Law state back to zero (``mu(0) = 0``, zero integral) on every ship; stats cleared."""
@@ -169,7 +179,7 @@ class LawAgent(Agent):
             self.params,
             self.state,
             self.counters,
-            np.ones(n, dtype=np.bool_),
+            self._every_ship,
             self._out,
             self.dt,
             self._rate_mode,

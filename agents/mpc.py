@@ -108,6 +108,10 @@ def knot_steps(horizon_steps: int, n_knots: int = KNOTS) -> np.ndarray:
     return steps
 
 
+#: Rudder angles (rad) this close to the reachable extreme count as at it (:func:`command_for`).
+TIE = 1e-12
+
+
 @numba.njit(cache=True)
 def command_for(
     target: float, mu0: float, dt: float, rudder_max: float, servo: float, rate: float
@@ -118,10 +122,23 @@ def command_for(
     if servo <= 0.0 and not math.isfinite(rate):
         return min(max(target, -rudder_max), rudder_max)
     lo, hi = -rudder_max, rudder_max
-    if rudder_at(dt, mu0, lo, rudder_max, servo, rate, False) >= target:
-        return lo
-    if rudder_at(dt, mu0, hi, rudder_max, servo, rate, False) <= target:
-        return hi
+    r_lo = rudder_at(dt, mu0, lo, rudder_max, servo, rate, False)
+    r_hi = rudder_at(dt, mu0, hi, rudder_max, servo, rate, False)
+    # A target at (or past) the reachable extreme, as where the QP's rate or servo constraint is
+    # active, is reached by every command beyond an edge, all with the same rudder path: take the
+    # edge, the least command. (Taking the full-scale command there made the command jump between
+    # the two on the last bit of the target.)
+    if target <= r_lo + TIE or target >= r_hi - TIE:
+        low_side = target <= r_lo + TIE
+        extreme = r_lo if low_side else r_hi
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            at = rudder_at(dt, mu0, mid, rudder_max, servo, rate, False)
+            if (at <= extreme) if low_side else (at < extreme):
+                lo = mid
+            else:
+                hi = mid
+        return lo if low_side else hi
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         if rudder_at(dt, mu0, mid, rudder_max, servo, rate, False) < target:
@@ -198,6 +215,78 @@ def predict(
         for m in range(n_knots):
             S[k, m] = sy[m + 1]
         ref[k] = reference_at(ref_kind, ref_par, tk + dt)[0]
+
+
+@numba.njit(cache=True)
+def qp_terms(
+    S: np.ndarray, free: np.ndarray, ref: np.ndarray, mu0: float, w: float, D: np.ndarray,
+    scale: float, H: np.ndarray, q: np.ndarray,
+) -> None:  # fmt: skip
+    """Fill ``H = 2 (S'S + w D'D)`` and ``q = 2 (S'r - w mu0 D_0)``, with ``S`` and the free
+    response's error ``r = free - ref`` in units of ``scale`` (step 4 of the module docstring)."""
+    M, N = S.shape
+    r = (free - ref) / scale
+    for a in range(N):
+        sq = 0.0
+        for k in range(M):
+            sq += (S[k, a] / scale) * r[k]
+        q[a] = 2.0 * (sq - w * mu0 * D[0, a])
+        for b in range(a, N):
+            ss = 0.0
+            for k in range(M):
+                ss += (S[k, a] / scale) * (S[k, b] / scale)
+            dd = 0.0
+            for k in range(N):
+                dd += D[k, a] * D[k, b]
+            H[a, b] = 2.0 * (ss + w * dd)
+            H[b, a] = H[a, b]
+
+
+@numba.njit(cache=True)
+def cholesky_lower(H: np.ndarray, L: np.ndarray) -> bool:
+    """``L L' = H`` in place (lower triangle of ``L``); False where ``H`` is not positive definite."""
+    n = H.shape[0]
+    L[:, :] = 0.0
+    for j in range(n):
+        d = H[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return False
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, n):
+            acc = H[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    return True
+
+
+@numba.njit(cache=True)
+def unconstrained_optimum(
+    L: np.ndarray, q: np.ndarray, C: np.ndarray, lo: np.ndarray, hi: np.ndarray, x: np.ndarray
+) -> bool:
+    """``x = -H^-1 q`` from the Cholesky factor ``L`` of ``H``; True when ``lo <= C x <= hi`` (then
+    ``x`` solves the QP: most course-keeping steps need no QP solver)."""
+    n = q.shape[0]
+    y = np.empty(n)
+    for i in range(n):  # L y = -q
+        acc = -q[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    for i in range(n - 1, -1, -1):  # L' x = y
+        acc = y[i]
+        for k in range(i + 1, n):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+    for j in range(C.shape[0]):
+        g = 0.0
+        for k in range(n):
+            g += C[j, k] * x[k]
+        if not (lo[j] <= g <= hi[j]):
+            return False
+    return True
 
 
 #: OSQP settings: tight tolerances (heading errors of 1e-5 rad matter).
@@ -312,6 +401,11 @@ class MPCAgent(LQGAgent):
             "ref": np.zeros(knots[-1]),
             "osqp": None,
             "fixed": False,
+            "H": np.zeros((n, n)),
+            "q": np.zeros(n),
+            "L": np.zeros((n, n)),
+            "x": np.zeros(n),
+            "factored": False,
         }
 
     def qp(self, i: int, row: np.ndarray, t: float) -> tuple[np.ndarray, ...]:
@@ -329,12 +423,9 @@ class MPCAgent(LQGAgent):
             x[:2].copy(), mu0, t, self.dt, p["knots"][-1], p["knots"], self.held, phi1, phi1,
             phi2, x[2], ref_kind, ref_par, phi_kind, phi_par, p["free"], p["S"], p["ref"],
         )  # fmt: skip
-        S = p["S"] / ERROR_SCALE
-        r = (p["free"] - p["ref"]) / ERROR_SCALE
+        H, q = p["H"], p["q"]
         w = self.move_weight / limit**2
-        D = p["D"]
-        H = 2.0 * (S.T @ S + w * D.T @ D)
-        q = 2.0 * (S.T @ r - w * mu0 * D[0])
+        qp_terms(p["S"], p["free"], p["ref"], mu0, w, p["D"], ERROR_SCALE, H, q)
         return H, q, p["C"], -p["width"] + p["shift"] * mu0, p["width"] + p["shift"] * mu0
 
     def _solve(self, i: int, row: np.ndarray, t: float, fallback: float) -> float:
@@ -344,14 +435,13 @@ class MPCAgent(LQGAgent):
         mu0, limit = row[T_RUDDER], row[T_RUDDER_MAX]
         H, q, C, lo, hi = self.qp(i, row, t)
         # The unconstrained optimum, where it meets every limit, is the QP's solution: most
-        # course-keeping steps need no QP solver.
-        if not (p["fixed"] and "chol" in p):
-            p["chol"] = np.linalg.cholesky(H)
-        L = p["chol"]
-        free_opt = -np.linalg.solve(L.T, np.linalg.solve(L, q))
-        g = C @ free_opt
-        if np.all(g >= lo) and np.all(g <= hi):
-            return self._action(float(free_opt[0]), mu0, limit)
+        # course-keeping steps need no QP solver. (H is positive definite: move_weight > 0 or
+        # S of full column rank; where it is not, the QP solver decides.)
+        if not (p["fixed"] and p["factored"]):
+            p["factored"] = cholesky_lower(H, p["L"])
+        x = p["x"]
+        if p["factored"] and unconstrained_optimum(p["L"], q, C, lo, hi, x):
+            return self._action(float(x[0]), mu0, limit)
         x = self._qpoases(p, H, q, C, lo, hi) if self.qp_solver == "qpoases" else None
         if self.qp_solver == "osqp":
             x = self._osqp(p, H, q, C, lo, hi)

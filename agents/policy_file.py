@@ -56,6 +56,7 @@ __all__ = [
     "OPTIMIZERS",
     "SAFE_GLOBALS",
     "ArchiveContents",
+    "NoOptimizer",
     "ObsNormalization",
     "UnsafePolicyError",
     "archive_policy_kwargs",
@@ -113,7 +114,8 @@ def build_policy(
     use_sde: bool,
     where: Path,
 ) -> Any:
-    """A torch policy of ``algo``'s MlpPolicy class with ``state_dict`` loaded (eval mode).
+    """A torch policy of ``algo``'s MlpPolicy class with ``state_dict`` loaded (eval mode), for
+    inference only (its optimizer is a :class:`NoOptimizer`).
 
     The network's size is computed from ``policy_kwargs`` and the spaces and checked against
     :data:`~agents.zoo_config.MAX_PARAMETERS` before anything is built.
@@ -122,6 +124,9 @@ def build_policy(
     from stable_baselines3.sac.policies import SACPolicy
 
     kwargs = dict(policy_kwargs)
+    # Whatever optimizer it was trained with: the weights are all inference needs.
+    kwargs["optimizer_class"] = NoOptimizer
+    kwargs.pop("optimizer_kwargs", None)
     if algo == "ppo":
         cls: Any = ActorCriticPolicy
         kwargs.setdefault("use_sde", use_sde)
@@ -149,6 +154,20 @@ def build_policy(
         ) from None
     policy.set_training_mode(False)
     return policy
+
+
+class NoOptimizer:
+    """The optimizer of a policy built for inference: SB3's policies construct one in
+    ``_build``, and constructing any ``torch.optim.Optimizer`` imports ``torch._dynamo`` (about
+    2 s of CPU, once per process). A loaded policy is never trained, so it gets this instead."""
+
+    def __init__(self, params: Any, **kwargs: Any) -> None:
+        del params, kwargs  # nothing to optimize
+
+    def step(self, *args: Any, **kwargs: Any) -> None:
+        raise RuntimeError("this policy was built for inference: it has no optimizer")
+
+    zero_grad = step
 
 
 def parse_flag(value: Any, name: str) -> bool:

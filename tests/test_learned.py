@@ -194,3 +194,16 @@ def test_shipped_policy_loads_with_metadata(algo: str, scenario: str) -> None:
     obs, info = env.reset(seed=0)
     action = agent.act(obs, info)
     assert action.shape == (1,) and -1.0 <= float(action[0]) <= 1.0
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_a_loaded_policy_has_no_optimizer(algo: str) -> None:
+    # Inference only: building torch's Adam would import torch._dynamo (seconds per process).
+    from agents.policy_file import NoOptimizer
+
+    policy, _, _, _ = load_policy(MODELS_DIR / f"{algo}-paper", algo)
+    parts = [policy] if algo == "ppo" else [policy.actor, policy.critic]
+    for part in parts:
+        assert isinstance(part.optimizer, NoOptimizer)
+        with pytest.raises(RuntimeError, match="built for inference"):
+            part.optimizer.step()

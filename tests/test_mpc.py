@@ -38,10 +38,34 @@ def test_command_for_inverts_the_steering_gear(mu0, target):
     assert abs(rudder_at(dt, mu0, u, mu_max, servo, rate, False) - target) < 1e-12
 
 
-def test_command_for_saturates_where_the_rudder_cannot_get():
-    dt, mu_max, servo, rate = 0.1, np.radians(30), 1.0, np.radians(5)
-    assert command_for(0.1, 0.0, dt, mu_max, servo, rate) == mu_max
-    assert command_for(-0.1, 0.0, dt, mu_max, servo, rate) == -mu_max
+@pytest.mark.parametrize("servo", [1.0, 0.0])
+def test_command_for_takes_the_least_command_that_goes_as_far_as_the_rudder_can(servo):
+    """Past the reachable extreme every command beyond an edge gives the same rudder: the edge is
+    returned (with the servo, the ramp then lasts exactly the step: gap = rate (servo + dt); the
+    rudder leaves the extreme only to second order below it, hence the looser tolerance)."""
+    dt, mu_max, rate = 0.1, np.radians(30), np.radians(5)
+    for target, mu0 in ((0.1, 0.0), (-0.1, 0.0), (0.2, 0.1), (-0.2, -0.05)):
+        u = command_for(target, mu0, dt, mu_max, servo, rate)
+        sign = np.sign(target - mu0)
+        farthest = rudder_at(dt, mu0, sign * mu_max, mu_max, servo, rate, False)
+        assert farthest == pytest.approx(mu0 + sign * rate * dt, abs=1e-15)
+        assert rudder_at(dt, mu0, u, mu_max, servo, rate, False) == pytest.approx(
+            farthest, abs=1e-15
+        )
+        assert u == pytest.approx(mu0 + sign * rate * (servo + dt), abs=1e-7 if servo else 1e-15)
+        # A command 1e-5 short of the edge stops short of the extreme.
+        short = rudder_at(dt, mu0, u - sign * 1e-5, mu_max, servo, rate, False)
+        assert abs(short - mu0) < abs(farthest - mu0)
+
+
+def test_command_for_a_target_one_ulp_off_the_extreme_gives_the_same_command():
+    # The QP's rate constraint, when active, puts the target on the extreme up to rounding.
+    dt, mu_max, servo, rate, mu0 = 0.1, np.radians(30), 0.0, np.radians(5), 0.02
+    extreme = rudder_at(dt, mu0, -mu_max, mu_max, servo, rate, False)
+    commands = {command_for(t, mu0, dt, mu_max, servo, rate)
+                for t in (np.nextafter(extreme, 1.0), extreme, np.nextafter(extreme, -1.0))}  # fmt: skip
+    assert len(commands) == 1
+    assert commands.pop() == pytest.approx(extreme, abs=1e-15)
 
 
 def test_prediction_is_affine_in_the_knots_and_matches_the_ode():

@@ -43,6 +43,14 @@ def _stats() -> Any:
     return stats
 
 
+def _special() -> Any:
+    # The quantile functions that scipy.stats' ``t.ppf`` and ``norm.ppf`` call (same numbers):
+    # scipy.special loads in about a quarter of scipy.stats' time, and a summary needs no more.
+    from scipy import special
+
+    return special
+
+
 def mean_std_ci(values: Iterable[float | None], confidence: float = CONFIDENCE) -> dict[str, Any]:
     """Mean, sample standard deviation and Student-t CI half-width of the finite values.
 
@@ -61,7 +69,7 @@ def mean_std_ci(values: Iterable[float | None], confidence: float = CONFIDENCE) 
         return {"n": n, "mean": float(x[0]), "std": 0.0, "ci95": 0.0}
     mean = float(x.mean())
     std = float(x.std(ddof=1))
-    half = float(_stats().t.ppf(0.5 + confidence / 2.0, n - 1)) * std / math.sqrt(n)
+    half = float(_special().stdtrit(n - 1, 0.5 + confidence / 2.0)) * std / math.sqrt(n)
     return {"n": n, "mean": mean, "std": std, "ci95": half}
 
 
@@ -69,7 +77,7 @@ def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> t
     """Wilson score interval of a proportion (well behaved at 0 and 1, unlike the normal one)."""
     if n <= 0 or not 0 <= successes <= n:
         raise ValueError(f"successes={successes}, n={n}: need n >= 1 and 0 <= successes <= n")
-    z = float(_stats().norm.ppf(0.5 + confidence / 2.0))
+    z = float(_special().ndtri(0.5 + confidence / 2.0))
     p = successes / n
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
