@@ -256,3 +256,25 @@ def test_same_seed_same_policy(tmp_path: Path, ppo_seed_3: Path) -> None:
     assert train.main([*PPO_TINY, "--timesteps", "256", "--seed", "3", "--out", str(out)]) == 0
     params = [PPO.load(run / "final.zip").policy.state_dict() for run in (ppo_seed_3, out)]
     assert all((params[0][k] == params[1][k]).all() for k in params[0])
+
+
+def test_selection_ranks_any_crash_below_every_crash_free_checkpoint() -> None:
+    """The held-out score: mean return of the randomized and perturbed episodes, and a crash in
+    any of them outranks any return difference (fewer crashes above more)."""
+    from shipcourse.training.evaluation import eval_score
+
+    def metrics(ret: float, crashed: float) -> dict[str, float]:
+        return {
+            "canonical/return": 1e6,  # never part of the score
+            "canonical/crashed": 1.0,
+            "random/return": ret,
+            "random/crashed": crashed,
+            "perturbed/return": ret,
+            "perturbed/crashed": 0.0,
+        }
+
+    assert eval_score(metrics(20_000.0, 0.0)) == 20_000.0
+    crash_free_low, crashed_high = eval_score(metrics(100.0, 0.0)), eval_score(metrics(4e4, 0.5))
+    assert crashed_high < crash_free_low
+    assert eval_score(metrics(100.0, 1.0)) < crashed_high
+    assert eval_score({"canonical/return": 5.0, "canonical/crashed": 1.0}) < 5.0 - 1e8

@@ -12,7 +12,14 @@ import pytest
 
 from agents.action_map import ActionMap
 from ship_course_env.env import ShipCourseEnv
-from shipcourse.training.warm_start import ObservationPD, check_entry, clone, collect, settings
+from shipcourse.training.warm_start import (
+    ObservationPD,
+    check_entry,
+    check_horizon,
+    clone,
+    collect,
+    settings,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 ACCEL = ActionMap(mode="accel", scale=0.004)
@@ -41,6 +48,59 @@ def test_teacher_is_the_pd_law_on_the_observation() -> None:
     big = obs.copy()
     big[0, 0] = 5.0  # a large error saturates at the action bound
     assert t(big)[0, 0] == -1.0
+
+
+def test_rate_cap_bounds_the_target_rate_in_reference_units() -> None:
+    """With the reference at its peak rate (obs[3] = 1) a heading error may ask for at most
+    ``rate_cap`` times that rate: the rate loop's target is capped in the observation's units."""
+    t = ObservationPD.for_scenario("paper", ACCEL, 1000.0, 50.0, 0.5, 0.6, rate_cap=1.2)
+    obs = np.array([[-0.5, -0.1, 0.0, 1.0, 0.0, 0.5, 0.0, 0.0]])  # far behind: wants +0.6 rad/s
+    r = t.rate_obs_scale
+    wanted = (1.2 - 1.0) * r  # the cap, not 0.6 rad/s
+    x = 0.5 * (-0.1 + 1.0)
+    u = -50.0 * (-0.1 * r - wanted) - (100.0 * x + 100.0 * x**3)
+    assert t(obs)[0, 0] == pytest.approx(u / t.authority)
+    uncapped = ObservationPD.for_scenario("paper", ACCEL, 1000.0, 50.0, 0.5, 0.6)
+    assert uncapped(obs)[0, 0] > t(obs)[0, 0]
+
+
+def test_collection_horizon_must_keep_the_phi0_scale() -> None:
+    check_horizon("paper-random", 7.0)  # one period of phi0 (2 pi s) and more
+    for bad in (3.0, 41.0):
+        with pytest.raises(ValueError, match=f"horizon={bad}"):
+            check_horizon("paper-random", bad)
+    assert settings({"horizon": 7.0})["horizon"] == 7.0
+
+
+class _ScriptedVenv:
+    """One env, reward 1 a step; the episode ends by the horizon after step 4 and by a crash
+    after step 11 (SB3 VecEnv conventions)."""
+
+    num_envs = 1
+
+    def __init__(self) -> None:
+        self.k = 0
+
+    def reset(self) -> np.ndarray:
+        return np.zeros((1, 8), np.float32)
+
+    def step(self, action: np.ndarray) -> tuple:
+        self.k += 1
+        done = self.k in (5, 12)
+        info = {"terminal_observation": np.zeros(8, np.float32), "TimeLimit.truncated": self.k == 5}
+        return np.zeros((1, 8), np.float32), np.ones(1), np.array([done]), [info]
+
+
+def test_returns_are_known_before_a_crash_and_unknown_before_the_horizon() -> None:
+    """A crash ends the return; the horizon and the collection's end do not (training
+    bootstraps there), so returns within the tail before them are not fitted (NaN)."""
+    t = ObservationPD.for_scenario("paper", ACCEL, 1000.0, 50.0, 0.5, 0.6)
+    data = collect(_ScriptedVenv(), t, 20, 0.0, 0.5, seed=0)  # tail: 10 steps at gamma 0.5
+    assert np.isnan(data.returns[:5]).all()  # the horizon follows within 5 steps
+    expected = [sum(0.5**j for j in range(12 - k)) for k in range(5, 12)]
+    np.testing.assert_allclose(data.returns[5:12], expected)
+    assert np.isnan(data.returns[12:]).all()  # the collection ends within 8 steps
+    assert data.crashes == 1
 
 
 def test_teacher_tracks_the_canonical_episode() -> None:
@@ -91,7 +151,7 @@ def test_clone_fits_the_teacher() -> None:
     action = {"mode": "accel", "scale": 0.004}
     venv = make_vec_env("paper-random", 4, 0, "native", {"horizon": 0.5}, action)
     t = _teacher()
-    data = collect(venv, t, 400, 0.05, 0.99, seed=0)
+    data = collect(venv, t, 400, 0.05, 0.9, seed=0)  # a 66-step return tail: some are known
     obs, targets, returns = data.obs, data.targets, data.returns
     assert obs.shape == (1600, 8) and targets.shape == (1600, 1)
     np.testing.assert_allclose(targets, t(obs), atol=1e-6)

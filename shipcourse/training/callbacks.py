@@ -95,7 +95,10 @@ class ResumableCheckpoint(BaseCallback):
 
 
 #: Why ``best.*`` of a plain learner is the policy it is.
-SELECTED = "best held-out score (mean return, randomized and perturbed episodes)"
+SELECTED = (
+    "best held-out score (mean return, randomized and perturbed episodes; any crash there ranks "
+    "below every crash-free checkpoint)"
+)
 
 
 class HeldOutEval(BaseCallback):

@@ -90,11 +90,24 @@ def _perturbation(label: str, k: int) -> dict[str, Any] | None:
     return {"model_error": PERTURBATIONS[k % len(PERTURBATIONS)]}
 
 
+#: What a crash in the selection episodes costs the score: more than any return (per-step rewards
+#: lie in [0, 1] and no preset's episode has 1e6 steps), so a checkpoint that crashes any of
+#: them ranks below every crash-free one, and fewer crashes rank above more.
+CRASH_RANK = 1e9
+
+
 def eval_score(metrics: dict[str, float]) -> float:
     """One number to pick the best model: the mean return of the held-out randomized episodes,
     plain and perturbed (not the canonical episode, which is the benchmark's test, unless no
-    held-out episode was run)."""
-    values = [v for k, v in metrics.items() if k in ("random/return", "perturbed/return")]
-    if not values:  # --eval-episodes 0: only the canonical episode was run
-        values = [v for k, v in metrics.items() if k == "canonical/return"]
-    return float(np.mean(values)) if values else -math.inf
+    held-out episode was run), minus ``CRASH_RANK`` times their crash rate: the return ranks
+    crash-free checkpoints, and a crash anywhere outranks any return difference."""
+    labels = ("random", "perturbed")
+    if not any(f"{label}/return" in metrics for label in labels):
+        labels = ("canonical",)  # --eval-episodes 0: only the canonical episode was run
+    values = [metrics[f"{label}/return"] for label in labels if f"{label}/return" in metrics]
+    if not values:
+        return -math.inf
+    crashes = [
+        metrics.get(f"{label}/crashed", 0.0) for label in labels if f"{label}/return" in metrics
+    ]
+    return float(np.mean(values) - CRASH_RANK * np.mean(crashes))

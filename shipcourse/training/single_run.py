@@ -246,7 +246,9 @@ def warm_start_model(
     print("warm start: collecting teacher rollouts and cloning them", flush=True)
     record = warm_start(
         model,
-        lambda n, seed: make_vec_env(task.train_scenario, n, seed, vec, task.env_kwargs, action),
+        lambda n, seed, overrides: make_vec_env(
+            task.train_scenario, n, seed, vec, {**task.env_kwargs, **overrides}, action
+        ),
         args.scenario,
         ActionMap(**action),
         entry,

@@ -26,13 +26,17 @@ import numpy as np
 if TYPE_CHECKING:  # the config check imports this module: keep it light
     from agents.action_map import ActionMap
 
-#: The ``warm_start`` entry's keys and defaults (gains in 1/s^2 and 1/s, ``steps`` in decisions
-#: per collection env, ``noise`` the std of the executed action's perturbation).
+#: The ``warm_start`` entry's keys and defaults (gains in 1/s^2 and 1/s, ``rate_cap`` in units of
+#: the episode's peak reference rate (10, the observation's bound: none), ``horizon`` the
+#: collection episodes' length in s (0: the training env's), ``steps`` in decisions per
+#: collection env, ``noise`` the std of the executed action's perturbation).
 DEFAULTS: dict[str, float] = {
     "kp": 20000.0,
     "kd": 450.0,
     "rate_scale": 1.0,
     "rate_limit": 0.6,
+    "rate_cap": 10.0,
+    "horizon": 0.0,
     "steps": 40000,
     "n_envs": 32,
     "noise": 0.05,
@@ -69,6 +73,7 @@ class ObservationPD:
     phi1: float
     phi2: float
     authority: float
+    rate_cap: float = np.inf
 
     @classmethod
     def for_scenario(
@@ -79,6 +84,7 @@ class ObservationPD:
         kd: float,
         rate_scale: float,
         rate_limit: float = np.inf,
+        rate_cap: float = np.inf,
     ) -> ObservationPD:
         """The teacher for ``scenario``'s canonical constants and an ``accel`` action map."""
         from ship_course_env.scenarios import make_scenario, scenario_family
@@ -94,7 +100,7 @@ class ObservationPD:
         grid = np.linspace(0.0, canonical.horizon, 4001)
         max_phi0 = max(abs(schedule(float(t))[0]) for t in grid)
         authority = action_map.scale * canonical.rudder_max * max_phi0
-        return cls(kp, kd, rate_scale, rate_limit, h, r, a, phi1, phi2, authority)
+        return cls(kp, kd, rate_scale, rate_limit, h, r, a, phi1, phi2, authority, rate_cap)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Teacher actions, shape ``(n, 1)``, for observations ``(n, 8)``."""
@@ -103,6 +109,11 @@ class ObservationPD:
         x = self.rate_scale * (obs[:, 1] + obs[:, 3])
         # PD as a rate loop: the error asks for the error rate -kp/kd e, at most rate_limit.
         wanted = np.clip(-self.kp / self.kd * e, -self.rate_limit, self.rate_limit)
+        # The target yaw rate in the observation's units (the episode's own peak reference rate
+        # R) is capped: rate_limit is in rad/s at the canonical R, and on top of a fast
+        # reference it would ask for a rate past the cubic drift's escape.
+        target = np.clip(obs[:, 3] + wanted / self.rate_obs_scale, -self.rate_cap, self.rate_cap)
+        wanted = (target - obs[:, 3]) * self.rate_obs_scale
         u = (
             self.accel_scale * obs[:, 4]
             - self.kd * (de - wanted)
@@ -128,6 +139,23 @@ def settings(entry: Any) -> dict[str, float]:
         if out[key] < 1 or out[key] != int(out[key]):
             raise ValueError(f"warm_start: {key}={out[key]!r}: must be an integer >= 1")
     return out
+
+
+def check_horizon(scenario: str, horizon: float) -> None:
+    """``ValueError`` unless ``horizon`` s spans phi0's range of a full episode: the observation's
+    phi0 entry is phi0 over its maximum on the episode's horizon, so a shorter window must not
+    change that maximum (on the paper case: at least one period of phi0, 2 pi s)."""
+    from ship_course_env.scenarios import make_scenario, scenario_family
+
+    canonical = make_scenario(scenario_family(scenario))
+    schedule = canonical.plant()[0]
+    full, short = schedule.min_max(canonical.horizon), schedule.min_max(horizon)
+    if not np.allclose(full, short, rtol=1e-3) or horizon > canonical.horizon:
+        raise ValueError(
+            f"warm_start: horizon={horizon}: must lie in (0, {canonical.horizon}] and span phi0's "
+            f"range over the episode ({full[0]:.4g} to {full[1]:.4g}; {horizon} s gives "
+            f"{short[0]:.4g} to {short[1]:.4g}), or be 0 (the training episodes' horizon)"
+        )
 
 
 def check_entry(entry: Any) -> str | None:
@@ -178,16 +206,18 @@ def collect(
         for i in np.flatnonzero(dones[k]):
             next_obs[k, i] = infos[i]["terminal_observation"]
             timeouts[k, i] = bool(infos[i].get("TimeLimit.truncated", False))
-    # Returns-to-go, cut at each episode end (a crash, or the horizon, treated as an end). Where
-    # no end follows within ``tail`` steps of the collection's end, the unknown remainder would
-    # still weigh more than 1e-3 of the return: those targets are NaN (not fitted).
+    # Returns-to-go, cut at each episode end. A crash ends the return; at the horizon or the
+    # collection's end the return goes on unseen (training bootstraps at the horizon), so where
+    # such an end follows within ``tail`` steps (the remainder would weigh more than 1e-3 of the
+    # return) the targets are NaN (not fitted).
     tail = int(np.ceil(np.log(1e-3) / np.log(gamma))) if gamma < 1 else steps
     returns = np.full(shape, np.nan)
-    running, ended = np.zeros(n), np.zeros(n, dtype=bool)
+    running, to_end, crash_next = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
     for k in range(steps - 1, -1, -1):
         running = np.where(dones[k], rewards[k], rewards[k] + gamma * running)
-        ended |= dones[k]
-        returns[k] = np.where(ended | (steps - k >= tail), running, np.nan)
+        to_end = np.where(dones[k], 0, to_end + 1)
+        crash_next = np.where(dones[k], ~timeouts[k], crash_next)
+        returns[k] = np.where(crash_next | (to_end + 1 >= tail), running, np.nan)
     return Rollouts(
         all_obs.reshape(-1, width),
         targets.reshape(-1, 1),
@@ -293,7 +323,7 @@ def _losses(
 
 def warm_start(
     model: Any,
-    make_venv: Callable[[int, int], Any],
+    make_venv: Callable[[int, int, dict[str, Any]], Any],
     scenario: str,
     action_map: ActionMap,
     entry: dict[str, Any],
@@ -302,19 +332,30 @@ def warm_start(
 ) -> dict[str, Any]:
     """Clone the teacher into ``model`` (in place); the record for the run's metadata.
 
-    ``make_venv(n_envs, seed)`` builds the collection envs (the training scenario and action
-    map, seeded apart from the training envs).
+    ``make_venv(n_envs, seed, overrides)`` builds the collection envs (the training scenario,
+    its env overrides updated by ``overrides``, and the action map, seeded apart from the
+    training envs). A ``horizon`` shorter than the training episodes' gives more episode starts
+    (the transient from rest, where the clone's errors crash soonest) in the same samples.
     """
     import time
 
     cfg = settings(entry)
+    overrides = {"horizon": cfg["horizon"]} if cfg["horizon"] > 0 else {}
+    if overrides:
+        check_horizon(scenario, cfg["horizon"])
     teacher = ObservationPD.for_scenario(
-        scenario, action_map, cfg["kp"], cfg["kd"], cfg["rate_scale"], cfg["rate_limit"]
+        scenario,
+        action_map,
+        cfg["kp"],
+        cfg["kd"],
+        cfg["rate_scale"],
+        cfg["rate_limit"],
+        cfg["rate_cap"],
     )
     started = time.process_time()
     # SAC's replay buffer takes one step of all its envs at a time: collect with as many.
     n_envs = int(model.n_envs if hasattr(model, "replay_buffer") else cfg["n_envs"])
-    venv = make_venv(n_envs, 7_000 + 64 * seed)
+    venv = make_venv(n_envs, 7_000 + 64 * seed, overrides)
     try:
         data = collect(venv, teacher, int(cfg["steps"]), cfg["noise"], gamma, seed)
     finally:
