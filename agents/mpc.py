@@ -217,28 +217,43 @@ def predict(
         ref[k] = reference_at(ref_kind, ref_par, tk + dt)[0]
 
 
+#: ``qp_terms`` computes ``S'S`` with loops up to this many multiply-adds (``M N^2``), with BLAS
+#: beyond (measured: the paper's 15 x 15 S 59 us a step with loops, 103 us with BLAS; the
+#: Mariner's 1609 x 20 S 1537 us with loops, 898 us with BLAS).
+LOOP_WORK = 20_000
+
+
 @numba.njit(cache=True)
 def qp_terms(
-    S: np.ndarray, free: np.ndarray, ref: np.ndarray, mu0: float, w: float, D: np.ndarray,
-    scale: float, H: np.ndarray, q: np.ndarray,
+    S: np.ndarray, free: np.ndarray, ref: np.ndarray, mu0: float, w: float, DtD: np.ndarray,
+    D0: np.ndarray, scale: float, H: np.ndarray, q: np.ndarray,
 ) -> None:  # fmt: skip
     """Fill ``H = 2 (S'S + w D'D)`` and ``q = 2 (S'r - w mu0 D_0)``, with ``S`` and the free
-    response's error ``r = free - ref`` in units of ``scale`` (step 4 of the module docstring)."""
+    response's error ``r = free - ref`` in units of ``scale`` (step 4 of the module docstring;
+    ``DtD = D'D`` and ``D0 = D[0]`` are the ship's constants)."""
     M, N = S.shape
-    r = (free - ref) / scale
+    if M * N * N > LOOP_WORK:  # long horizons: BLAS
+        Ss = S / scale
+        H[:, :] = 2.0 * (np.dot(Ss.T, Ss) + w * DtD)
+        q[:] = 2.0 * (np.dot(Ss.T, (free - ref) / scale) - w * mu0 * D0)
+        return
+    # Short horizons (the paper case: 15 steps): plain loops beat BLAS's call overhead.
+    H[:, :] = 0.0
+    q[:] = 0.0
+    row = np.empty(N)
+    for k in range(M):  # one pass over the rows of S (C order), the upper triangle of H
+        for a in range(N):
+            row[a] = S[k, a] / scale
+        r = (free[k] - ref[k]) / scale
+        for a in range(N):
+            sa = row[a]
+            q[a] += sa * r
+            for b in range(a, N):
+                H[a, b] += sa * row[b]
     for a in range(N):
-        sq = 0.0
-        for k in range(M):
-            sq += (S[k, a] / scale) * r[k]
-        q[a] = 2.0 * (sq - w * mu0 * D[0, a])
+        q[a] = 2.0 * (q[a] - w * mu0 * D0[a])
         for b in range(a, N):
-            ss = 0.0
-            for k in range(M):
-                ss += (S[k, a] / scale) * (S[k, b] / scale)
-            dd = 0.0
-            for k in range(N):
-                dd += D[k, a] * D[k, b]
-            H[a, b] = 2.0 * (ss + w * dd)
+            H[a, b] = 2.0 * (H[a, b] + w * DtD[a, b])
             H[b, a] = H[a, b]
 
 
@@ -401,6 +416,7 @@ class MPCAgent(LQGAgent):
             "ref": np.zeros(knots[-1]),
             "osqp": None,
             "fixed": False,
+            "DtD": D.T @ D,
             "H": np.zeros((n, n)),
             "q": np.zeros(n),
             "L": np.zeros((n, n)),
@@ -425,7 +441,7 @@ class MPCAgent(LQGAgent):
         )  # fmt: skip
         H, q = p["H"], p["q"]
         w = self.move_weight / limit**2
-        qp_terms(p["S"], p["free"], p["ref"], mu0, w, p["D"], ERROR_SCALE, H, q)
+        qp_terms(p["S"], p["free"], p["ref"], mu0, w, p["DtD"], p["D"][0], ERROR_SCALE, H, q)
         return H, q, p["C"], -p["width"] + p["shift"] * mu0, p["width"] + p["shift"] * mu0
 
     def _solve(self, i: int, row: np.ndarray, t: float, fallback: float) -> float:

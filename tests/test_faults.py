@@ -151,9 +151,10 @@ EPISODE_KEYS = ("agent", "scenario", "seed", "return", "rmse", "crashed", "t_end
 @pytest.mark.forks
 def test_evaluate_sigint_keeps_finished_episodes(workers, tmp_path):
     out = tmp_path / "results"
-    # Batches of 300 full episodes, 6 agents x 4 scenarios of them: minutes of work; the
-    # interrupt comes after the first periodic save (every second here instead of 15 s).
-    n_seeds, agents = 300, ("zg", "pid", "zd", "azg", "azg-ps", "azg-sinh")
+    # Batches of 100 full episodes, 6 agents x 4 scenarios of them (24 batches); the
+    # interrupt comes after the first periodic save (every second here instead of 15 s), which
+    # follows the first finished batch.
+    n_seeds, agents = 100, ("zg", "pid", "zd", "azg", "azg-ps", "azg-sinh")
     scenarios = ("frigate-turns-random", "frigate-waves-random", "mariner-slowdown-random",
                  "paper-random")  # fmt: skip
     args = [
