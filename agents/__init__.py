@@ -202,6 +202,11 @@ register_agent(
     _residual("ppo-robust"),
     "PPO residual over ZD trained for delay, model error, noise (frame stack); uses the model",
 )
+register_agent(
+    "ppo-delay",
+    _residual("ppo-delay"),
+    "PPO residual over the delay predictor (ZD at the predicted state); uses the model",
+)
 
 
 def _register_builtin() -> None:
@@ -247,6 +252,11 @@ def _register_builtin() -> None:
     )
     register_agent("lqg", _lazy_class("lqg", "LQGAgent"), "LQR + integral action, wave filter")
     register_agent("mpc", _lazy_class("mpc", "MPCAgent"), "MPC: rudder limits, servo, preview")
+    register_agent(
+        "predictor",
+        _lazy_class("predictor", "PredictorAgent"),
+        "ZD at the state predicted across the command delay (identified from the rudder)",
+    )
 
 
 _register_builtin()

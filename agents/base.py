@@ -25,6 +25,11 @@ from ship_course_env import numbers
 from ship_course_env.contracts import INFO_COLUMN, INFO_CONTRACT_KEYS, N_INFO
 
 
+class ScenarioNotSupported(ValueError):
+    """The agent's law does not apply to this scenario's plant (not a bad parameter): the
+    benchmark skips it there, the pins record it as skipped."""
+
+
 def is_batched(env: Any) -> bool:
     """True for a vector env (the agent then acts on ``(n, 8)`` observations)."""
     return isinstance(getattr(env, "unwrapped", env), gym.vector.VectorEnv)

@@ -20,6 +20,11 @@ features of its last ``stack`` decisions, newest first, so it can read the lag b
 commands and the response). On the Mariner its law is a gain schedule (kind ``gain`` over the
 ship's ``zd`` row); the law's kind is the policy's, recorded in its metadata.
 
+``ppo-delay`` is the residual over the predictor (``predict_steps`` > 0,
+:mod:`agents.predictor`): the law, its features and its base read the info rows predicted across
+the command delay the predictor identifies, in the agent and in the training env alike; its base
+row is ``predictor:gamma=G,...``.
+
 The policy sees the env's observation (8 entries) and six features of the law, each on a
 symmetric log scale ``sign(x) log(1 + |x| / x0) / log(1 + 1e4)`` so that errors from 1e-5 to
 1 rad are all visible to the network: the heading error, its rate, its time integral, ``b``, the
@@ -58,9 +63,10 @@ LEARNERS = {
     "sac-residual": ("sac", "residual"),
     "ppo-gain": ("ppo", "gain"),
     "ppo-robust": ("ppo", "residual"),
+    "ppo-delay": ("ppo", "residual"),
 }
 #: Config block prefix of a learner whose block is not named after its law kind.
-BLOCK_PREFIX = {"ppo-robust": "robust"}
+BLOCK_PREFIX = {"ppo-robust": "robust", "ppo-delay": "delay"}
 KINDS = ("residual", "gain")
 N_FEATURES = 6
 #: Observation size of a residual policy: the env's observation and the law's features.
@@ -212,6 +218,9 @@ class ResidualLaw:
     # > 0: the base law's heading error (its gamma^2 term) clipped to +-this (rad); 0: plain ZD
     error_limit: float = 0.0
     stack: int = 1  # decisions whose features the policy sees (newest first)
+    # > 0: the base is ZD at the state predicted across the command delay, identified up to this
+    # many control intervals (agents.predictor, the ``predictor`` row); 0: ZD at the measurement
+    predict_steps: int = 0
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -240,6 +249,9 @@ class ResidualLaw:
         k = self.stack
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= 64:
             raise ValueError(f"residual law stack={k!r}: must be an integer in [1, 64]")
+        k = self.predict_steps
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k <= 1000:
+            raise ValueError(f"residual law predict_steps={k!r}: must be an integer in [0, 1000]")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ResidualLaw:
@@ -266,14 +278,27 @@ class ResidualLaw:
     @property
     def base_spec(self) -> str:
         """The scripted agent spec of the base law (the policy's action held at 0):
-        ``zd:gamma=G`` plus ``error_limit`` and ``phi0_floor`` where they are not ZD's defaults.
+        ``zd:gamma=G`` plus ``error_limit`` and ``phi0_floor`` where they are not ZD's defaults;
+        with ``predict_steps`` ``predictor:gamma=G,max_steps=N`` (:mod:`agents.predictor`).
         Its episodes are those of :class:`ResidualBaseAgent` (tests/test_residual.py)."""
-        params = {"gamma": self.base_gamma}
+        params: dict[str, float] = {"gamma": self.base_gamma}
         if self.error_limit > 0.0:
             params["error_limit"] = self.error_limit
         if self.phi0_floor != ZD_PHI0_FLOOR:
             params["phi0_floor"] = self.phi0_floor
+        if self.predict_steps > 0:
+            params["max_steps"] = self.predict_steps
+            return "predictor:" + ",".join(f"{k}={_number(v)}" for k, v in params.items())
         return "zd:" + ",".join(f"{k}={_number(v)}" for k, v in params.items())
+
+    def make_predictor(self, n: int, dt: float) -> Any:
+        """The :class:`agents.predictor.DelayPredictor` of ``n`` ships the law reads its rows
+        through, or ``None`` (``predict_steps = 0``: the measured rows)."""
+        if self.predict_steps == 0:
+            return None
+        from .predictor import DelayPredictor
+
+        return DelayPredictor(n, dt, self.predict_steps)
 
     @property
     def obs_size(self) -> int:
@@ -486,6 +511,7 @@ class ResidualAgent(Agent):
         self._last = np.zeros(n)
         self._held = np.zeros(n)
         self._stack = FrameStack(n, self.law.stack)
+        self._predictor = self.law.make_predictor(n, self.dt)
 
     def decide(self, features: np.ndarray) -> np.ndarray:
         """The deterministic policy decisions ``(n,)`` in [-1, 1] for the stacked features
@@ -504,6 +530,8 @@ class ResidualAgent(Agent):
         rows = info_matrix(info, n)
         if self._steps > 0:
             self.law.integrate(self._integral, rows, self.dt)
+        if self._predictor is not None:  # the law reads the rows predicted across the delay
+            rows = self._predictor.predict(rows)
         if self._steps % self.law.hold == 0:
             obs = np.asarray(observation, dtype=np.float64).reshape(n, -1)
             self.law.features(obs, rows, self._integral, self._last, self._feat)
@@ -511,7 +539,10 @@ class ResidualAgent(Agent):
             self._last = self._held.copy()
         self._steps += 1
         self.law.commands(self._held, rows, self._out)
-        return self._shape(self._out.astype(np.float32))
+        actions = self._out.astype(np.float32)
+        if self._predictor is not None:
+            self._predictor.record(actions)
+        return self._shape(actions)
 
     def run_compiled(
         self,
@@ -529,6 +560,8 @@ class ResidualAgent(Agent):
         """The batched rollout's fast path: the policy decides in Python (one forward pass for
         the batch) and the law, the env's step kernel and the record run the ``hold`` steps of
         the decision in compiled code. The same numbers as :meth:`act` step by step (tested)."""
+        if self._predictor is not None:
+            raise ValueError(f"{self.learner}: a predictor law steps through act (ppo-delay)")
         info, hold = batch.info, self.law.hold
         resume = self._steps % hold != 0  # mid-decision after a noise refill
         if not resume:
@@ -568,11 +601,23 @@ class ResidualBaseAgent(Agent):
         self.base_spec = law.base_spec
         self._zero = np.zeros(self.num_envs)
         self._out = np.zeros(self.num_envs)
+        self.reset()
+
+    def reset(self) -> None:
+        """New episode: no commands in flight (the predictor's history, if the law has one)."""
+        super().reset()
+        self._predictor = self.law.make_predictor(self.num_envs, self.dt)
 
     def act(self, observation: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
         """The base law's rudder action: ``(1,)`` for a single env, ``(n, 1)`` batched."""
-        self.law.commands(self._zero, info_matrix(info, self.num_envs), self._out)
-        return self._shape(self._out.astype(np.float32))
+        rows = info_matrix(info, self.num_envs)
+        if self._predictor is not None:
+            rows = self._predictor.predict(rows)
+        self.law.commands(self._zero, rows, self._out)
+        actions = self._out.astype(np.float32)
+        if self._predictor is not None:
+            self._predictor.record(actions)
+        return self._shape(actions)
 
 
 class PPOResidualAgent(ResidualAgent):
@@ -600,9 +645,19 @@ class PPORobustAgent(ResidualAgent):
     name = learner = "ppo-robust"
 
 
+class PPODelayAgent(ResidualAgent):
+    """PPO residual over the predictor (ZD at the state predicted across the identified command
+    delay, :mod:`agents.predictor`), trained for delays of 0-5 ms with model error and noise.
+    Steps through :meth:`act` (the predictor's history is per step)."""
+
+    name = learner = "ppo-delay"
+    run_compiled = None  # type: ignore[assignment]  (the batched rollout then calls act)
+
+
 RESIDUAL_AGENTS: dict[str, type[ResidualAgent]] = {
     "ppo-residual": PPOResidualAgent,
     "sac-residual": SACResidualAgent,
     "ppo-gain": PPOGainAgent,
     "ppo-robust": PPORobustAgent,
+    "ppo-delay": PPODelayAgent,
 }

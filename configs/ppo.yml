@@ -292,6 +292,46 @@ robust-paper:
     random_start_time: 40.0
 
 
+# ---- delay learner (ppo-delay; docs/training.md, "Delay learner") -----------------------------
+# Gain scheduling over the predictor (agents/predictor.py): the residual learners' base law (ZD,
+# heading error clipped to 4 mrad) applied to the state predicted across the command delay, which
+# it identifies from the applied rudder (predict_steps 10: delays up to 10 ms); every 5 ms the
+# action picks the gain in [62.5, 1000] on a log scale (250 at a = 0, where zero init starts it),
+# with the features of the last 4 decisions. Training episodes draw a command delay of 0-5 ms
+# (whole control steps), a phi0, drift or joint error (+-50 %, +-50 %, +-30 %) and sensor noise,
+# as robust-paper; no action cost; lr 1e-4 and log std -1.5. Tried on seed 0 (245,760 decisions,
+# docs/training.md): a residual of authority 50 or 500 rad/s^2 over the same predictor stayed
+# at or fell below the base's selection score.
+#   python -m shipcourse.training.residual --learner ppo-delay --scenario paper --seed S
+delay-paper:
+  n_envs: 8
+  n_timesteps: 491520
+  policy: 'MlpPolicy'
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  learning_rate: !!float 1e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(log_std_init=-1.5, net_arch=[64, 64])"
+  eval_every: 40960
+  n_selection: 12
+  residual_law: {kind: gain, gamma: 250.0, gamma_min: 62.5, gamma_max: 1000.0, hold: 5,
+                 error_scale: 1.0e-4, error_limit: 0.004, stack: 4, predict_steps: 10}
+  zero_action_init: true
+  action_cost: 0.0
+  randomization:
+    groups: [[none, 0.0], [phi0, 0.5], [drift, 0.5], [both, 0.3]]
+    action_delay: 0.005
+    yaw_noise_std: 0.0005
+    yaw_rate_noise_std: 0.005
+  env_kwargs:
+    scenario: paper-random
+    horizon: 10.0
+    random_start_time: 40.0
+
 # The robust design on the Mariner (ppo-robust, block robust-mariner-slowdown): gain scheduling
 # over the Mariner's `zd` row (ZD at the ship gain 0.2 rad/s, too fast for a ship that slows to a
 # tenth of its speed): the action picks gamma in [0.05, 0.8] on a log scale every 0.5 s (a = 0 is

@@ -34,6 +34,7 @@ import gymnasium as gym  # noqa: E402
 
 import agents  # noqa: E402
 import ship_course_env  # noqa: E402
+from agents.base import ScenarioNotSupported  # noqa: E402
 from ship_course_env.rollout import rollout  # noqa: E402
 
 PINS = Path(__file__).resolve().parent / "data" / "pins.json"
@@ -58,7 +59,7 @@ def pin(agent_name: str, scenario: str, tolerance: bool = True) -> dict[str, Any
     env = gym.make(ship_course_env.ENV_ID, scenario=scenario)
     try:
         agent = agents.make_agent(agent_name, env.unwrapped)
-    except FileNotFoundError as exc:  # no shipped policy for this scenario
+    except (FileNotFoundError, ScenarioNotSupported) as exc:  # no shipped policy, or plant
         return {"skipped": str(exc).split(":")[0]}  # "no shipped ppo policy for scenario ..."
     out = episode(env, agent)
     if not tolerance:

@@ -585,12 +585,13 @@ def _scenarios_for(agent_name: str) -> tuple[str, ...]:
     """The scenarios ``agent_name`` can be built for: every one for a scripted agent; for a
     learned one (plain or residual), those with a shipped policy file."""
     from agents import make_agent
+    from agents.base import ScenarioNotSupported
 
     usable = []
     for scenario in SCENARIOS:
         try:
             make_agent(agent_name, make(scenario))
-        except (FileNotFoundError, ImportError):  # no shipped model here, or no training extra
+        except (FileNotFoundError, ImportError, ScenarioNotSupported):  # no model, extra, plant
             continue
         usable.append(scenario)
     return tuple(usable)

@@ -12,6 +12,8 @@
   same factor, ``both`` = all three independently, ``both_corr``, ``none``), on top of the
   ``NAME-random`` draws of the phi0 schedule, the reference and the initial state; optionally
   wider initial states, an ``action_delay`` and sensor noise.
+* A law with ``predict_steps`` (``ppo-delay``) reads the info rows its
+  :class:`agents.predictor.DelayPredictor` predicts across the identified command delay.
 * Selection: every ``eval_every`` decisions (a whole number of PPO rollouts) the deterministic
   policy runs on held-out seeds of ``NAME-random`` with held-out perturbations drawn from the
   same distribution, through the benchmark's batched rollout on the standard env; the best mean
@@ -163,6 +165,9 @@ class ResidualVecEnv(VecEnv):
         self._ep_return, self._ep_length = np.zeros(n), np.zeros(n, dtype=np.int64)
         self._feat = np.zeros((n, POLICY_OBS_SIZE), dtype=np.float32)
         self._stack = FrameStack(n, law.stack)
+        # The predictor base (law.predict_steps > 0): the law reads the rows predicted across the
+        # identified delay, as the agent does.
+        self._predictor = law.make_predictor(n, self.dt)
         self._cmd = np.zeros(n)
         self._actions = np.zeros(n)
 
@@ -171,11 +176,18 @@ class ResidualVecEnv(VecEnv):
         self._integral[i] = self._last[i] = self._ep_return[i] = 0.0
         self._ep_length[i] = 0
         self._stack.restart(i)
+        if self._predictor is not None:
+            self._predictor.restart(i)
+
+    def _rows(self) -> np.ndarray:
+        # The info rows the law reads: measured, or predicted across the delay.
+        info = self.venv.batch.info
+        return info if self._predictor is None else self._predictor.predict(info)
 
     def _observe(self, rows: np.ndarray | None = None) -> np.ndarray:
         """The policy's observation; a new frame for ``rows`` (default: every env)."""
         batch = self.venv.batch
-        self.law.features(batch.obs, batch.info, self._integral, self._last, self._feat)
+        self.law.features(batch.obs, self._rows(), self._integral, self._last, self._feat)
         return self._stack.push(self._feat, rows)
 
     def reset(self) -> np.ndarray:
@@ -202,7 +214,9 @@ class ResidualVecEnv(VecEnv):
         # action that does not buy accuracy, so its nominal correction stays near 0 (the base).
         cost = self.action_cost * self._actions**2
         for _ in range(law.hold):
-            law.commands(self._actions, batch.info, self._cmd)
+            law.commands(self._actions, self._rows(), self._cmd)
+            if self._predictor is not None:
+                self._predictor.record(self._cmd)
             batch.step(self._cmd, rngs, ~done)
             r = batch.measured[:, M_REWARD] - cost
             reward += np.where(done, 0.0, r)
