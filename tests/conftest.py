@@ -48,7 +48,7 @@ import shipcourse  # noqa: F401  (one OpenBLAS thread: shipcourse/__init__.py)
 MUTATION = os.environ.get("SHIPCOURSE_MUTATION", "") == "1"
 
 CI_EXAMPLES = 100
-DEV_EXAMPLES = 30
+DEV_EXAMPLES = 20
 THOROUGH_EXAMPLES = 1000
 
 _COMMON = {

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import re
 from pathlib import Path
@@ -10,7 +11,10 @@ from typing import Any
 
 import pytest
 
-pytest.importorskip("ray")
+# Installed or not, without importing them here: every pytest-xdist worker collects this
+# module, and importing ray costs about a second that only the worker of the ray tests needs.
+if importlib.util.find_spec("ray") is None:
+    pytest.skip("needs the ray extra (ray)", allow_module_level=True)
 
 from shipcourse.benchmark.cli import main
 

@@ -660,10 +660,13 @@ def run_vector(venv, seed: int | None, actions: np.ndarray) -> list[tuple[Any, .
     def check(obs, info, rewards=None, terminated=None, truncated=None, resetting=None):
         assert obs.dtype == np.float32 and np.all(np.isfinite(obs))
         assert venv.observation_space.contains(obs), obs
-        for key, value in info.items():
-            if key.startswith("_") or key == "crashed":
-                continue
-            assert np.all(np.isfinite(np.asarray(value, dtype=np.float64))), (key, value)
+        keys = [k for k in info if not (k.startswith("_") or k == "crashed")]
+        # One finiteness check over every value (a call per key was most of the step's cost);
+        # the message names the keys that fail.
+        values = np.concatenate([np.ravel(np.asarray(info[k], dtype=np.float64)) for k in keys])
+        assert np.all(np.isfinite(values)), [
+            k for k in keys if not np.all(np.isfinite(np.asarray(info[k], dtype=np.float64)))
+        ]
         if rewards is None:
             return
         assert rewards.shape == (n,) and np.all(np.isfinite(rewards))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import math
 from pathlib import Path
@@ -10,8 +11,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-pytest.importorskip("ray")
-pytest.importorskip("optuna")
+# Installed or not, without importing them here: every pytest-xdist worker collects this
+# module, and importing ray costs about a second that only the worker of the ray tests needs.
+if importlib.util.find_spec("ray") is None or importlib.util.find_spec("optuna") is None:
+    pytest.skip("needs the ray extra (ray, optuna)", allow_module_level=True)
 
 from shipcourse.training import cli, options, plan, sweep
 from shipcourse.training.callbacks import ResumableCheckpoint
