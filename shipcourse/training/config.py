@@ -360,12 +360,13 @@ def parse_policy_kwargs(value: Any) -> dict[str, Any]:
 
 def model_kwargs(config: dict[str, Any]) -> dict[str, Any]:
     """The SB3 constructor arguments of a config block (RL Zoo keys that are not SB3's removed)."""
-    from rl_zoo3.utils import linear_schedule
-
     kwargs = {k: v for k, v in config.items() if k not in ZOO_KEYS}
     for key in ("learning_rate", "clip_range"):
         value = kwargs.get(key)
         if isinstance(value, str) and value.startswith("lin_"):
+            # Only here: importing rl_zoo3 pulls in huggingface_hub and httpx (0.5 s).
+            from rl_zoo3.utils import linear_schedule
+
             kwargs[key] = linear_schedule(float(value[4:]))
     if "policy_kwargs" in config:
         kwargs["policy_kwargs"] = parse_policy_kwargs(config["policy_kwargs"])
