@@ -181,13 +181,35 @@ def _warm_numba_cache() -> None:
     venv.close()
 
 
+def _numba_cache_is_current() -> bool:
+    """True when every env module with cached kernels has index files (``.nbi``) newer than its
+    source in ship_course_env/__pycache__ (numba's default cache place): none on a fresh clone,
+    older ones after an edit."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return False  # elsewhere: not checked here
+    package = Path(__file__).resolve().parent.parent / "ship_course_env"
+    for source in package.glob("*.py"):
+        if "cache=True" not in source.read_text(encoding="utf-8"):
+            continue
+        indexes = list((package / "__pycache__").glob(f"{source.stem}.*.nbi"))
+        if not indexes or min(p.stat().st_mtime for p in indexes) < source.stat().st_mtime:
+            return False
+    return True
+
+
 def pytest_sessionstart(session: pytest.Session) -> None:
     # numba's ``cache=True`` writes the compiled kernels to ship_course_env/__pycache__ when a
     # process first compiles them; every later process (train.py / evaluate.py subprocesses, the
     # benchmark's forked workers) loads them from there. On a fresh clone two subprocesses or
     # workers started at once would otherwise both compile (about 17 s of CPU each here).
-    if not MUTATION:  # mutation runs disable the JIT: nothing to compile
-        _warm_numba_cache()
+    if MUTATION:  # mutation runs disable the JIT: nothing to compile
+        return
+    # The pytest-xdist controller warms the cache before it starts the workers, but only where
+    # it is not current: loading it takes 1.4 s that no worker would wait for otherwise.
+    controller = session.config.pluginmanager.hasplugin("dsession")
+    if controller and not hasattr(session.config, "workerinput") and _numba_cache_is_current():
+        return
+    _warm_numba_cache()
 
 
 # ---- shared session fixtures ---------------------------------------------------------------------
