@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from gymnasium.error import ResetNeeded
 from gymnasium.utils.env_checker import check_env as gym_check_env
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ship_course_env
 from ship_course_env import list_scenarios
@@ -66,6 +65,9 @@ def test_env_checkers_pass_without_warnings(scenario):
         )
         env = make(scenario, render_mode="rgb_array")
         gym_check_env(env.unwrapped, skip_render_check=False)
+        # Imported here, not at collection: it loads torch (seconds in every pytest-xdist worker).
+        from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
         sb3_check_env(env.unwrapped, warn=True)
 
 

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 import agents
-from shipcourse.benchmark import figures
 from shipcourse.benchmark.plan import TUNED_AGENTS
 from shipcourse.benchmark.styles import agent_styles, clipped_errors, family
 
@@ -46,6 +45,8 @@ def test_intervals_are_clipped_to_the_metric_s_range(mean, ci, low, high, expect
 
 @pytest.fixture
 def drawn(monkeypatch):
+    from shipcourse.benchmark import figures  # matplotlib: loaded by the tests that draw
+
     figs = []
     monkeypatch.setattr(figures, "_save", lambda fig, path: figs.append(fig) or path)
     return figs
@@ -55,6 +56,8 @@ def test_trajectory_legend_is_outside_the_panels(drawn, tmp_path):
     t = np.linspace(0.0, 1.0, 50)
     tr = {"t": t, "yaw": t, "yaw_ref": t, "error": 1e-3 * t, "rudder": 0 * t, "rudder_max": 0.6}
     names = ["ppo", "zd", "zero"]
+    from shipcourse.benchmark import figures
+
     figures.trajectory_figure(tmp_path / "x.png", "frigate-turns", dict.fromkeys(names, tr),
                               {"zd": True}, 0, names)  # fmt: skip
     (fig,) = drawn
@@ -69,6 +72,8 @@ def test_trajectory_legend_is_outside_the_panels(drawn, tmp_path):
 def test_every_map_panel_labels_its_axes(drawn, tmp_path):
     doc = json.loads(RESULTS.read_text())
     names = list(dict.fromkeys(s["agent"] for s in doc["summary"]))
+    from shipcourse.benchmark import figures
+
     assert figures.map_figure(tmp_path / "m.png", doc["summary"], names, "phi0") is not None
     (fig,) = drawn
     panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]

@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
 from agents import make_agent
@@ -93,6 +92,8 @@ def test_van_loan_discretization_is_the_covariance_integral():
     Qc = np.diag([0.0, 1e-6, 1e-8, 0.0, 0.0, 1e-6])
     dt = 0.1
     Ad, Qd = van_loan(A, Qc, dt)
+    from scipy.integrate import quad_vec  # here, not at collection (0.6 s)
+
     integral, _ = quad_vec(lambda s: expm(A * s) @ Qc @ expm(A * s).T, 0.0, dt, epsabs=1e-20)
     assert np.allclose(Ad, expm(A * dt), rtol=1e-12, atol=1e-15)
     assert np.allclose(Qd, integral, rtol=1e-8, atol=1e-20)

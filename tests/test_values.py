@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from conftest import MUTATION
-from scipy import stats
+from scipy import special
 
 import ship_course_env  # noqa: F401  (registers the env)
 from ship_course_env.reward import REWARD_DECADES, reward_bounds
@@ -29,7 +29,9 @@ from shipcourse.benchmark.statistics import mean_std_ci, summarize, wilson_inter
 FALSE_ALARM = 1e-6
 # Ships x steps of the long runs (fewer under mutation testing, where the env runs as Python).
 RUN = (16, 800) if MUTATION else (64, 2000)
-Z = float(stats.norm.isf(FALSE_ALARM / 2))  # 4.89
+# scipy.special's distribution functions, which scipy.stats calls (it loads in 1 s):
+# ``-ndtri(q)`` is ``norm.isf(q)``, ``chdtrc(df, x)`` is ``chi2.sf(x, df)``, ``chdtr`` its cdf.
+Z = float(-special.ndtri(FALSE_ALARM / 2))  # 4.89
 
 
 # ---- reward ------------------------------------------------------------------------------------
@@ -131,16 +133,16 @@ def test_wind_bias_mean_variance_and_innovations():
     # Innovations b[k+1] - a b[k] are i.i.d. N(0, sigma^2 (1 - a^2)): an exact chi-square test.
     e = b[1:] - a * b[:-1]
     chi2 = float((e**2).sum() / (sigma**2 * (1 - a * a)))
-    assert stats.chi2.sf(chi2, e.size) > FALSE_ALARM / 2
-    assert stats.chi2.cdf(chi2, e.size) > FALSE_ALARM / 2
+    assert special.chdtrc(e.size, chi2) > FALSE_ALARM / 2
+    assert special.chdtr(e.size, chi2) > FALSE_ALARM / 2
     # The lag-one correlation is a = exp(-dt/T) (not exp(-dt T) nor 1 - dt/T): a few 1e-3 apart.
     lag1 = float((b[1:] * b[:-1]).mean() / (b**2).mean())
     assert lag1 == pytest.approx(a, abs=5e-3)
     # The stationary start: the first interval's bias over 512 independent ships.
     first = disturbance_samples(512, 1, dt, seed=7, wind_std=sigma, wind_time_constant=tc)[0]
     chi2_first = float((first**2).sum() / sigma**2)
-    assert stats.chi2.sf(chi2_first, first.size) > FALSE_ALARM / 2
-    assert stats.chi2.cdf(chi2_first, first.size) > FALSE_ALARM / 2
+    assert special.chdtrc(first.size, chi2_first) > FALSE_ALARM / 2
+    assert special.chdtr(first.size, chi2_first) > FALSE_ALARM / 2
 
 
 def test_wave_output_mean_and_variance():
@@ -165,8 +167,8 @@ def test_wave_output_mean_and_variance():
         0
     ]
     chi2_first = float((first**2).sum() / std**2)
-    assert stats.chi2.sf(chi2_first, first.size) > FALSE_ALARM / 2
-    assert stats.chi2.cdf(chi2_first, first.size) > FALSE_ALARM / 2
+    assert special.chdtrc(first.size, chi2_first) > FALSE_ALARM / 2
+    assert special.chdtr(first.size, chi2_first) > FALSE_ALARM / 2
 
 
 @pytest.mark.parametrize("key, true_key, option", [
@@ -183,8 +185,8 @@ def test_sensor_noise_is_white_with_the_documented_std(key, true_key, option):
         noise.append(info[key] - info[true_key])
     noise = np.array(noise)
     chi2 = float((noise**2).sum() / std**2)
-    assert stats.chi2.sf(chi2, noise.size) > FALSE_ALARM / 2
-    assert stats.chi2.cdf(chi2, noise.size) > FALSE_ALARM / 2
+    assert special.chdtrc(noise.size, chi2) > FALSE_ALARM / 2
+    assert special.chdtr(noise.size, chi2) > FALSE_ALARM / 2
     assert abs(z_score(noise.mean(), 0.0, std / math.sqrt(noise.size))) < Z
     # white: lag-one correlation within Z standard errors (1/sqrt(n)) of zero
     assert abs(np.corrcoef(noise[1:], noise[:-1])[0, 1]) < Z / math.sqrt(noise.size)
