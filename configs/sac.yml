@@ -37,18 +37,20 @@ default: &default
 #   python train.py --algo sac --scenario paper --seed 1 --eval-every 8000 --eval-episodes 2
 # That is pure RL. The shipped models/sac-paper is NOT: a warm start (behaviour cloning of the
 # observation-only PD teacher, shipcourse/training/warm_start.py; labelled `warm_start` in its
-# metadata, the critic warmed up on the teacher's transitions), then SAC on paper-random from
-# t = 0, one decision a step, 16 envs, a Tanh network, lr 3e-5. Seeds 0-2, seed 2 shipped
-# (selection 26,364 at 10k; canonical: crash at 39.08 s, RMSE 3.68e-3 up to it; paper-random
-# 4.15e-3 with seed 10008 crashing; docs/training.md):
+# metadata, the critic warmed up on the teacher's transitions), through accel 0.01, from the
+# teacher with its target rate capped at 1.7 x the reference's peak rate, collected in 7-s
+# episodes; then SAC on paper-random from t = 0, 16 envs, a Tanh network, lr 3e-5. Seeds 0-2
+# (seed 0 to 20k steps, seeds 1-2 to 5k: every seed's selection episodes crash from 5k on); the
+# selection picks the clone itself (step 0) in every seed, seed 0 shipped (selection 23,123;
+# canonical 1.44e-2; paper-random seed 10008 crashes; docs/training.md):
 #   python train.py --algo sac --scenario paper --vec native --seed S --n-envs 16
-#     --timesteps 40000 --eval-every 10000 --eval-episodes 2 --hp learning_starts=0
+#     --timesteps 20000 --eval-every 5000 --eval-episodes 3 --hp learning_starts=0
 #     --hp learning_rate=3e-5 --hp buffer_size=1000000
 #     --hp 'policy_kwargs=dict(net_arch=[64, 64], activation_fn=Tanh)'
 #     --hp 'env_kwargs={scenario: paper-random}'
-#     --hp 'env_wrapper=[{agents.action_map.LearnerAction: {mode: accel, scale: 0.004}}]'
-#     --hp 'warm_start={kp: 20000, kd: 450, rate_scale: 1.0, rate_limit: 0.6, steps: 40000,
-#     noise: 0.05, epochs: 40, critic_steps: 5000}'
+#     --hp 'env_wrapper=[{agents.action_map.LearnerAction: {mode: accel, scale: 0.01}}]'
+#     --hp 'warm_start={kp: 20000, kd: 450, rate_scale: 1.0, rate_limit: 0.6, rate_cap: 1.7,
+#     horizon: 7.0, steps: 40000, noise: 0.05, epochs: 40, critic_steps: 5000}'
 paper: &paper
   <<: *default
   n_envs: 8
