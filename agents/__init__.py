@@ -207,6 +207,11 @@ register_agent(
     _residual("ppo-delay"),
     "PPO residual over the delay predictor (ZD at the predicted state); uses the model",
 )
+register_agent(
+    "ppo-tuned",
+    _residual("ppo-tuned"),
+    "PPO gain scheduling over the tuned ZD row (zd:gains=tuned); uses the model",
+)
 
 
 def _register_builtin() -> None:

@@ -64,9 +64,10 @@ LEARNERS = {
     "ppo-gain": ("ppo", "gain"),
     "ppo-robust": ("ppo", "residual"),
     "ppo-delay": ("ppo", "residual"),
+    "ppo-tuned": ("ppo", "gain"),
 }
 #: Config block prefix of a learner whose block is not named after its law kind.
-BLOCK_PREFIX = {"ppo-robust": "robust", "ppo-delay": "delay"}
+BLOCK_PREFIX = {"ppo-robust": "robust", "ppo-delay": "delay", "ppo-tuned": "tuned"}
 KINDS = ("residual", "gain")
 N_FEATURES = 6
 #: Observation size of a residual policy: the env's observation and the law's features.
@@ -654,10 +655,18 @@ class PPODelayAgent(ResidualAgent):
     run_compiled = None  # type: ignore[assignment]  (the batched rollout then calls act)
 
 
+class PPOTunedAgent(ResidualAgent):
+    """PPO gain scheduling over the scenario's tuned ZD row (``zd:gains=tuned``: on the paper
+    case gamma 100, no error clip): a = 0 is that row, the action moves the gain on a log scale."""
+
+    name = learner = "ppo-tuned"
+
+
 RESIDUAL_AGENTS: dict[str, type[ResidualAgent]] = {
     "ppo-residual": PPOResidualAgent,
     "sac-residual": SACResidualAgent,
     "ppo-gain": PPOGainAgent,
     "ppo-robust": PPORobustAgent,
     "ppo-delay": PPODelayAgent,
+    "ppo-tuned": PPOTunedAgent,
 }

@@ -203,6 +203,16 @@ gain-paper:
   residual_law: {kind: gain, gamma: 250.0, gamma_min: 125.0, gamma_max: 500.0, hold: 10,
                  error_scale: 1.0e-4, error_limit: 0.004}
 
+# ppo-tuned: the gain schedule over the paper case's tuned ZD row (zd:gains=tuned, gamma 100, no
+# error clip): the action picks gamma in [50, 200] (log scale; a = 0 is gamma 100, that row) every
+# 10 ms, zero init, action cost 1.0. Shipped: seed 1 of 0-2 (selection), 122,880 decisions, about
+# 50 s of CPU a seed:
+#   python -m shipcourse.training.residual --learner ppo-tuned --scenario paper --seed 1 --ship
+tuned-paper:
+  <<: *residual
+  residual_law: {kind: gain, gamma: 100.0, gamma_min: 50.0, gamma_max: 200.0, hold: 10,
+                 error_scale: 1.0e-4}
+
 # Ships: dt = 0.1 s, decisions every 0.5 s (hold 5, a 100 s horizon at gamma 0.995); the base is
 # ZD at the ship gain 0.2 rad/s (frigate) or 0.1 rad/s (Mariner: ZD at 0.1 tracks its slowdown
 # best); the authority is about a tenth of the full-rudder yaw acceleration.
