@@ -135,7 +135,10 @@ def _model_error(value: Any) -> tuple[float, float, float]:
         raise ValueError(f"model_error={value!r}: {allowed}")
     if any(isinstance(v, bool) or not isinstance(v, numeric) for v in items):
         raise ValueError(f"model_error={value!r}: {allowed}")
-    values = tuple(float(v) for v in items)
+    try:
+        values = tuple(float(v) for v in items)
+    except OverflowError:  # an integer too large for a float: outside the range
+        values = (math.inf,)
     for v in values:
         if not -MODEL_ERROR_LIMIT <= v <= MODEL_ERROR_LIMIT:  # also rejects NaN
             raise ValueError(

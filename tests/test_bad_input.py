@@ -176,6 +176,9 @@ def test_every_numeric_field_rejects_bad_values_naming_field_and_range(name, val
         ("paper", "model_error", ["", "", ""], "model_error=['', '', ''"),
         ("paper", "model_error", (0.1, 0.2), "three numbers"),
         ("paper", "model_error", math.nan, "model_error=nan"),
+        # An integer too large for a float (found by the --env property): OverflowError before.
+        ("paper", "model_error", 10**400, "relative errors must lie in"),
+        ("paper", "model_error", (0.1, -(10**309), 0.0), "relative errors must lie in"),
         ("paper", "model_error_random", "yes", "model_error_random='yes': must be True or False"),
         ("paper", "randomize", 1, "randomize=1: must be True or False"),
         ("paper", "start_on_reference", "no", "start_on_reference='no': must be True or False"),
