@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from shipcourse.benchmark.learning_gain import learning_gain
-from shipcourse.benchmark.verdict import analyse, main, render, versus_all
+from shipcourse.benchmark.verdict import analyse, main, readme_block, render, versus_all
 
 BASE = "zd:gamma=0.2"
 
@@ -52,6 +52,18 @@ def test_an_unlisted_scripted_row_is_a_candidate_and_the_bound_gives_regret():
     assert "learning is significantly better" in page and "`newlaw:q=3`" in page
     assert "it loses to the best scripted row" in page
     assert "git abcdef0123" in page
+
+
+def test_a_win_names_the_opt_in_laws_the_run_left_out():
+    results = _results()
+    assert "not in this run" not in readme_block(results)  # every law ran
+    results["meta"]["opt_in_skipped"] = ["mpc"]
+    block = readme_block(results)
+    assert (
+        "Learned beats scripted significantly on: `frigate-turns-random` (against this run's"
+        in block
+    )
+    assert "not in this run: `mpc`" in block and "not in this run: `mpc`" in render(results)
 
 
 def test_command_writes_the_page_and_the_readme_block(tmp_path):

@@ -288,9 +288,12 @@ def _sentence(c: Mapping[str, Any]) -> str:
 
 
 def summary_lines(
-    cells: Sequence[Mapping[str, Any]], results_gain: Mapping[str, Any] | None = None
+    cells: Sequence[Mapping[str, Any]],
+    results_gain: Mapping[str, Any] | None = None,
+    not_run: Sequence[str] = (),
 ) -> list[str]:
-    """The answer in a few sentences (the README block)."""
+    """The answer in a few sentences (the README block). ``not_run``: the registered scripted
+    laws the run left out (its ``meta["opt_in_skipped"]``), named beside the claim they bound."""
     main = [c for c in cells if c["sweep"] == "main"]
     rest = [c for c in cells if c["sweep"] != "main"]
     lines = []
@@ -313,9 +316,19 @@ def summary_lines(
             + "."
         )
     wins = [c["scenario"] for c in main if c.get("versus") and outcome(c["versus"]) == "better"]
+    caveat = ""
+    if not_run:
+        # "Best scripted" means the best of this run's rows: say which laws it did not run.
+        caveat = (
+            " (against this run's scripted rows; not in this run: "
+            + ", ".join(f"`{a}`" for a in not_run)
+            + ", which may track tighter there: run it by name, e.g. "
+            + "`python evaluate.py --agents ROWS mpc --no-robustness`)"
+        )
     lines.append(
         "- Learned beats scripted significantly on: "
         + (", ".join(f"`{w}`" for w in wins) if wins else "no scenario")
+        + (caveat if wins else "")
         + "."
     )
     return lines
@@ -342,7 +355,7 @@ def render(results: Mapping[str, Any]) -> str:
         "",
         "## The answer",
         "",
-        *summary_lines(cells, results.get("learning_gain")),
+        *summary_lines(cells, results.get("learning_gain"), meta.get("opt_in_skipped") or ()),
         "",
         "## Per scenario",
         "",
@@ -361,7 +374,9 @@ def readme_block(results: Mapping[str, Any]) -> str:
     """The README's short verdict: the answer's lines and a link to the page."""
     meta = results.get("meta", {})
     return "\n".join([
-        *summary_lines(analyse(results), results.get("learning_gain")), "",
+        *summary_lines(
+            analyse(results), results.get("learning_gain"), meta.get("opt_in_skipped") or ()
+        ), "",
         f"Per scenario and map axis: [docs/verdict.md](docs/verdict.md) ({source_note(meta)}).",
     ])  # fmt: skip
 
