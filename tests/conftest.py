@@ -212,6 +212,48 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     _warm_numba_cache()
 
 
+# ---- a residual agent replayed in its training env ------------------------------------------------
+def replay_residual_agent(
+    learner: str, law: Any, decisions: int, scale: float, **env_kwargs: Any
+) -> tuple[list[Any], Any, Any, dict[str, Any]]:
+    """Step a ``learner`` agent (law ``law``, a scripted actor ``scale tanh(sum of feature 8)``)
+    on paper-random seed 11 for ``decisions`` decisions, replaying each decision in the training
+    env: the training observation must equal what the agent decided on, and no episode end.
+    Returns ``(the actor's inputs, the agent, the training env, the last info)``."""
+    import gymnasium as gym
+    import numpy as np
+
+    from agents.base import Agent
+    from agents.residual import POLICY_OBS_SIZE, RESIDUAL_AGENTS
+    from shipcourse.training.residual import ResidualVecEnv
+
+    train_env = ResidualVecEnv(law, "paper-random", 1, seed=11, **env_kwargs)
+    seen: list[Any] = []
+
+    def actor(x: Any) -> Any:
+        seen.append(np.array(x, dtype=np.float32))
+        return np.full((len(x), 1), scale * np.tanh(x[:, 8:9].sum()))
+
+    env = gym.make("ShipCourse-v0", scenario="paper-random", **env_kwargs)
+    cls = RESIDUAL_AGENTS[learner]
+    agent = cls.__new__(cls)  # the agent without a policy file: the actor above decides
+    Agent.__init__(agent, env)
+    agent.path, agent.metadata, agent.model, agent.obs_rms, agent.law = None, {}, None, None, law
+    agent.actor = actor
+    agent._feat, agent._out = np.zeros((1, POLICY_OBS_SIZE), dtype=np.float32), np.zeros(1)
+    agent.reset()
+    obs = train_env.reset()
+    obs_e, info = env.reset(seed=11)
+    for step in range(decisions * law.hold):
+        obs_e, _, _, _, info = env.step(agent.act(obs_e, info))
+        if step % law.hold == 0:
+            np.testing.assert_allclose(seen[step // law.hold][0], obs[0], rtol=1e-5, atol=1e-6)
+            train_env.step_async(agent._held.reshape(1, 1))
+            obs, _, done, _ = train_env.step_wait()
+            assert not done.any()
+    return seen, agent, train_env, info
+
+
 # ---- shared session fixtures ---------------------------------------------------------------------
 def _train(argv: list[str]) -> None:
     pytest.importorskip("stable_baselines3")

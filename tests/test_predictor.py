@@ -148,36 +148,10 @@ def test_bad_parameters_and_plants_raise_naming_the_field():
 def test_training_env_and_agent_read_the_same_predicted_rows():
     """ppo-delay: with a 3 ms delay the training env and the agent build the same stacked
     features (from rows predicted across the identified delay) and step the same episode."""
-    from agents.base import Agent
-    from agents.residual import POLICY_OBS_SIZE, RESIDUAL_AGENTS
-    from shipcourse.training.residual import ResidualVecEnv
+    from conftest import replay_residual_agent
 
     law = ResidualLaw(gamma=50.0, authority=50.0, hold=5, stack=2, predict_steps=10)
-    train_env = ResidualVecEnv(law, "paper-random", 1, seed=11, action_delay=0.003)
-    seen = []
-
-    def actor(x):
-        seen.append(np.array(x, dtype=np.float32))
-        return np.full((len(x), 1), 0.2 * np.tanh(x[:, 8:9].sum()))
-
-    env = gym.make("ShipCourse-v0", scenario="paper-random", action_delay=0.003)
-    cls = RESIDUAL_AGENTS["ppo-delay"]
-    agent = cls.__new__(cls)
-    Agent.__init__(agent, env)
-    agent.path, agent.metadata, agent.model, agent.obs_rms, agent.law = None, {}, None, None, law
-    agent.actor = actor
-    agent._feat, agent._out = np.zeros((1, POLICY_OBS_SIZE), dtype=np.float32), np.zeros(1)
-    agent.reset()
-    obs = train_env.reset()
-    obs_e, info = env.reset(seed=11)
-    for step in range(6 * law.hold):
-        a = agent.act(obs_e, info)
-        obs_e, _, _, _, info = env.step(a)
-        if step % law.hold == 0:
-            np.testing.assert_allclose(seen[step // law.hold][0], obs[0], rtol=1e-5, atol=1e-6)
-            train_env.step_async(agent._held.reshape(1, 1))
-            obs, _, done, _ = train_env.step_wait()
-            assert not done.any()
+    _, agent, train_env, info = replay_residual_agent("ppo-delay", law, 6, 0.2, action_delay=0.003)
     assert agent._predictor.est[0] == train_env._predictor.est[0] == 3
     np.testing.assert_allclose(train_env.venv.batch.info[0, C["yaw"]], info["yaw"], rtol=1e-6)
     train_env.close()

@@ -353,39 +353,10 @@ def test_frame_stack_keeps_the_newest_frames_first_and_restarts_per_ship():
 def test_stacked_training_observation_is_what_the_agent_decides_on():
     """With stack > 1 the training env and the agent build the same stacked features from the
     same episode (the agent's decisions replayed in the training env)."""
-    from agents.residual import RESIDUAL_AGENTS
-    from shipcourse.training.residual import ResidualVecEnv
+    from conftest import replay_residual_agent
 
     law = ResidualLaw(gamma=5.0, authority=50.0, hold=5, stack=3)
-    train_env = ResidualVecEnv(law, "paper-random", 1, seed=11)
-    seen = []
-
-    class Recorder:
-        def __call__(self, x):
-            seen.append(np.array(x, dtype=np.float32))
-            return np.full((len(x), 1), 0.3 * np.tanh(x[:, 8:9].sum()))
-
-    env = gym.make("ShipCourse-v0", scenario="paper-random")
-    agent = RESIDUAL_AGENTS["ppo-robust"].__new__(RESIDUAL_AGENTS["ppo-robust"])
-    from agents.base import Agent
-
-    Agent.__init__(agent, env)
-    agent.path, agent.metadata, agent.model, agent.obs_rms, agent.law = None, {}, None, None, law
-    agent.actor = Recorder()
-    agent._feat = np.zeros((1, POLICY_OBS_SIZE), dtype=np.float32)
-    agent._out = np.zeros(1)
-    agent.reset()
-    obs = train_env.reset()
-    obs_e, info = env.reset(seed=11)
-    for step in range(4 * law.hold):
-        a = agent.act(obs_e, info)
-        obs_e, _, _, _, info = env.step(a)
-        if step % law.hold == 0:
-            k = step // law.hold
-            np.testing.assert_allclose(seen[k][0], obs[0], rtol=1e-5, atol=1e-6)
-            train_env.step_async(agent._held.reshape(1, 1))
-            obs, _, done, _ = train_env.step_wait()
-            assert not done.any()
+    seen, _, train_env, _ = replay_residual_agent("ppo-robust", law, 4, 0.3)
     assert seen[-1].shape == (1, law.obs_size) and not np.allclose(
         seen[-1][0, :14], seen[-1][0, 14:28]
     )
