@@ -226,19 +226,21 @@ LOOP_WORK = 20_000
 @numba.njit(cache=True)
 def qp_terms(
     S: np.ndarray, free: np.ndarray, ref: np.ndarray, mu0: float, w: float, DtD: np.ndarray,
-    D0: np.ndarray, scale: float, H: np.ndarray, q: np.ndarray,
+    D0: np.ndarray, scale: float, hessian: bool, H: np.ndarray, q: np.ndarray,
 ) -> None:  # fmt: skip
-    """Fill ``H = 2 (S'S + w D'D)`` and ``q = 2 (S'r - w mu0 D_0)``, with ``S`` and the free
-    response's error ``r = free - ref`` in units of ``scale`` (step 4 of the module docstring;
-    ``DtD = D'D`` and ``D0 = D[0]`` are the ship's constants)."""
+    """Fill ``q = 2 (S'r - w mu0 D_0)`` and, with ``hessian``, ``H = 2 (S'S + w D'D)``, with ``S``
+    and the free response's error ``r = free - ref`` in units of ``scale`` (step 4 of the module
+    docstring; ``DtD = D'D`` and ``D0 = D[0]`` are the ship's constants)."""
     M, N = S.shape
     if M * N * N > LOOP_WORK:  # long horizons: BLAS
         Ss = S / scale
-        H[:, :] = 2.0 * (np.dot(Ss.T, Ss) + w * DtD)
+        if hessian:
+            H[:, :] = 2.0 * (np.dot(Ss.T, Ss) + w * DtD)
         q[:] = 2.0 * (np.dot(Ss.T, (free - ref) / scale) - w * mu0 * D0)
         return
     # Short horizons (the paper case: 15 steps): plain loops beat BLAS's call overhead.
-    H[:, :] = 0.0
+    if hessian:
+        H[:, :] = 0.0
     q[:] = 0.0
     row = np.empty(N)
     for k in range(M):  # one pass over the rows of S (C order), the upper triangle of H
@@ -248,10 +250,13 @@ def qp_terms(
         for a in range(N):
             sa = row[a]
             q[a] += sa * r
-            for b in range(a, N):
-                H[a, b] += sa * row[b]
+            if hessian:
+                for b in range(a, N):
+                    H[a, b] += sa * row[b]
     for a in range(N):
         q[a] = 2.0 * (q[a] - w * mu0 * D0[a])
+        if not hessian:
+            continue
         for b in range(a, N):
             H[a, b] = 2.0 * (H[a, b] + w * DtD[a, b])
             H[b, a] = H[a, b]
@@ -430,7 +435,7 @@ class MPCAgent(LQGAgent):
         p = self._solvers[i]
         ref_kind, ref_par, phi_kind, phi_par = self._plans[i]
         # A constant phi0: the same S (the drift's nonlinear part is in the free response only),
-        # so the same Hessian at every step.
+        # so the same Hessian at every step: built on the first and kept once it factors.
         p["fixed"] = phi_kind == CONSTANT
         mu0, limit = row[T_RUDDER], row[T_RUDDER_MAX]
         phi1, phi2 = row[T_PHI1], row[T_PHI2]
@@ -441,7 +446,10 @@ class MPCAgent(LQGAgent):
         )  # fmt: skip
         H, q = p["H"], p["q"]
         w = self.move_weight / limit**2
-        qp_terms(p["S"], p["free"], p["ref"], mu0, w, p["DtD"], p["D"][0], ERROR_SCALE, H, q)
+        hessian = not (p["fixed"] and p["factored"])
+        qp_terms(
+            p["S"], p["free"], p["ref"], mu0, w, p["DtD"], p["D"][0], ERROR_SCALE, hessian, H, q
+        )
         return H, q, p["C"], -p["width"] + p["shift"] * mu0, p["width"] + p["shift"] * mu0
 
     def _solve(self, i: int, row: np.ndarray, t: float, fallback: float) -> float:
