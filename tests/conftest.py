@@ -212,6 +212,18 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     _warm_numba_cache()
 
 
+# ---- optional extras ----------------------------------------------------------------------------
+def skip_module_without(*modules: str) -> None:
+    """Skip the calling test module unless every one of ``modules`` is installed, checked without
+    importing them: every pytest-xdist worker collects every module, and importing ray costs
+    about a second that only the worker of the ray tests needs."""
+    import importlib.util
+
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    if missing:
+        pytest.skip(f"needs {', '.join(missing)} (the ray extra)", allow_module_level=True)
+
+
 # ---- a residual agent replayed in its training env ------------------------------------------------
 def replay_residual_agent(
     learner: str, law: Any, decisions: int, scale: float, **env_kwargs: Any

@@ -3,20 +3,18 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import re
 from pathlib import Path
 from typing import Any
 
 import pytest
-
-# Installed or not, without importing them here: every pytest-xdist worker collects this
-# module, and importing ray costs about a second that only the worker of the ray tests needs.
-if importlib.util.find_spec("ray") is None:
-    pytest.skip("needs the ray extra (ray)", allow_module_level=True)
+from conftest import skip_module_without
 
 from shipcourse.benchmark.cli import main
+
+# Skipped without Ray, checked without importing it (the imports above need no Ray).
+skip_module_without("ray")
 
 # Two agents on the map's two scenarios with the robustness map: batches of every kind (main
 # episodes, model-error, delay and noise cells, the paper case's dt levels), short episodes.

@@ -3,23 +3,21 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import math
 from pathlib import Path
 
 import pytest
 import yaml
-
-# Installed or not, without importing them here: every pytest-xdist worker collects this
-# module, and importing ray costs about a second that only the worker of the ray tests needs.
-if importlib.util.find_spec("ray") is None or importlib.util.find_spec("optuna") is None:
-    pytest.skip("needs the ray extra (ray, optuna)", allow_module_level=True)
+from conftest import skip_module_without
 
 from shipcourse.training import cli, options, plan, sweep
 from shipcourse.training.callbacks import ResumableCheckpoint
 from shipcourse.training.config import load_config
 from shipcourse.training.evaluation import eval_score
+
+# Skipped without Ray, checked without importing it (the imports above need no Ray).
+skip_module_without("ray", "optuna")
 
 ROOT = Path(__file__).resolve().parent.parent
 # 2 s episodes (20 steps at dt = 0.1 s) so that each held-out evaluation is quick as well.
