@@ -18,7 +18,9 @@ OBS_LAST_ACTION = 7
 # Index of the "phi0 / max phi0" entry, and the smallest value the accel map divides by.
 OBS_PHI0 = 5
 PHI0_FRACTION_FLOOR = 1e-3
-MODES = ("angle", "rate", "accel")
+# Index of the "applied rudder / rudder_max" entry (the jerk map's starting point).
+OBS_RUDDER = 6
+MODES = ("angle", "rate", "accel", "jerk")
 
 
 @dataclass(frozen=True)
@@ -33,6 +35,11 @@ class ActionMap:
     (``obs[5] = phi0 / max phi0``, floored at ``PHI0_FRACTION_FLOOR``): the same action gives the
     same yaw acceleration ``scale * max phi0 * rudder_max * a`` at every ``phi0``, where an angle
     command's effect varies 200-fold on the paper case.
+    ``mode="jerk"``: a change of the yaw acceleration, ``obs[6] + scale sign(a) |a|^power /
+    obs[5]`` (the applied rudder moved by that much): the yaw acceleration changes by
+    ``scale * max phi0 * rudder_max * a`` in one step, so a policy holding its acceleration
+    outputs 0 (the increment form of time-delay control; starting from the applied rudder, a
+    saturated rudder does not wind up).
     ``repeat=k``: the learner decides every ``k`` env steps and its action is held in between (the
     map is re-applied at every step, so a held rate keeps integrating); training sees one step of
     ``k`` with the summed reward, the agent on the standard env holds the action itself.
@@ -70,10 +77,13 @@ class ActionMap:
         a = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
         if self.mode == "angle":
             out = self.scale * np.sign(a) * np.abs(a) ** self.power
-        elif self.mode == "accel":
-            frac = np.asarray(observation, dtype=np.float64)[..., OBS_PHI0].reshape(a.shape)
+        elif self.mode in ("accel", "jerk"):
+            obs = np.asarray(observation, dtype=np.float64)
+            frac = obs[..., OBS_PHI0].reshape(a.shape)
             denom = np.copysign(np.maximum(np.abs(frac), PHI0_FRACTION_FLOOR), frac)
             out = self.scale * np.sign(a) * np.abs(a) ** self.power / denom
+            if self.mode == "jerk":
+                out = out + obs[..., OBS_RUDDER].reshape(a.shape)
         else:
             previous = np.asarray(observation, dtype=np.float64)[..., OBS_LAST_ACTION]
             out = previous.reshape(a.shape) + a * self.rate * dt / rudder_max

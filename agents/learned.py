@@ -7,7 +7,8 @@ statistics, training run); they load without unpickling anything (:mod:`agents.p
 listed by :func:`shipped_policies`; ``make_agent("ppo", env)`` picks the one for the env's
 scenario and ``make_agent("ppo", env, path=...)`` loads another (``.zip`` or stem).
 
-The agent sees only the observation. Its action goes through the same :class:`ActionMap` as in
+The agent sees only the observation (with ``observation_history = k`` in its metadata, the last
+``k`` observations as :mod:`agents.observation_history` writes them). Its action goes through the same :class:`ActionMap` as in
 training, computed from the observation and the scenario constants ``dt`` and ``rudder_max``,
 so it acts on the standard env with the standard action space like every other agent.
 """
@@ -29,6 +30,7 @@ from ship_course_env.scenarios import scenario_family
 from .action_map import ActionMap, scenario_constants
 from .actor import NumpyActor, actor_from_sb3, angle_map
 from .base import Agent
+from .observation_history import ObservationHistory
 from .policy_file import (
     ObsNormalization,
     archive_policy_kwargs,
@@ -187,15 +189,24 @@ class LearnedAgent(Agent):
 
     def _bind(self, env: gym.Env) -> None:
         self.dt, self.rudder_max = scenario_constants(env)
-        self.reset()
         space = self.model.observation_space
         base = env.unwrapped
         single = base.single_observation_space if self.batched else env.observation_space
-        if space.shape != single.shape:
+        # A policy reading k observations has k times the env's entries (the depth is its
+        # metadata's observation_history, which the loader checks against the shapes).
+        width = int(np.prod(single.shape))
+        size = int(np.prod(space.shape))
+        if len(space.shape) != 1 or size % width or not 1 <= size // width:
             raise ValueError(
                 f"{self.path}: policy observation shape {space.shape} does not match "
-                f"the env's {single.shape}"
+                f"the env's {single.shape} (nor a history of it)"
             )
+        self.history = (
+            ObservationHistory(self.num_envs, size // width, width, self.dt)
+            if size > width
+            else None
+        )
+        self.reset()
         # One forward pass of the actor per step for the whole batch (no model.predict); an
         # architecture the array actor does not cover falls back to predict.
         try:
@@ -233,6 +244,8 @@ class LearnedAgent(Agent):
         super().reset()
         self._steps = 0
         self._held: np.ndarray | None = None
+        if getattr(self, "history", None) is not None:
+            self.history.restart()
 
     def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """Policy action on the (normalized) observation, mapped to the standard action space.
@@ -242,8 +255,9 @@ class LearnedAgent(Agent):
         forward pass for all ships, ``(n, 1)`` actions.
         """
         obs = np.asarray(observation, dtype=np.float32).reshape(self.num_envs, -1)
+        seen = obs if self.history is None else self.history.push(obs)
         if self._held is None or self._steps % self.action_map.repeat == 0:
-            self._held = self.decide(obs)
+            self._held = self.decide(seen)
         self._steps += 1
         if self._fast_angle:  # the same map in one compiled pass (to_env costs ~30 us a call)
             out = np.empty(self._held.shape, dtype=np.float32)

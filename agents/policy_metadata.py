@@ -17,6 +17,7 @@ import numpy as np
 from ship_course_env.scenarios import RANDOM_SUFFIX
 
 from .action_map import ActionMap
+from .observation_history import check_depth
 from .pickle_scan import UnsafePolicyError
 from .untrusted import MAX_METADATA_BYTES, read_json_file
 from .zoo_config import config_wrapper_kwargs
@@ -147,8 +148,15 @@ def check_against_env(
     recorded when ``allow_off_scenario`` lets a different scenario family through)."""
     obs_space = getattr(env, "single_observation_space", env.observation_space)
     act_space = getattr(env, "single_action_space", env.action_space)
+    try:
+        depth = check_depth(meta.get("observation_history", 1))
+    except ValueError as exc:
+        raise ValueError(f"policy {meta_path}: {exc}") from None
+    env_obs = tuple(obs_space.shape)
+    # A policy with an observation history reads depth x the env's entries.
+    wanted = (depth * env_obs[0], *env_obs[1:]) if env_obs else env_obs
     for what, mine, theirs in (
-        ("observation shape", obs_shape, tuple(obs_space.shape)),
+        ("observation shape", obs_shape, wanted),
         ("action shape", act_shape, tuple(act_space.shape)),
     ):
         if mine != theirs:

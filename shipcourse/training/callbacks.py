@@ -12,6 +12,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.action_map import ActionMap
+from agents.policy_metadata import ObsNormalization
 from shipcourse.util.atomic import atomic_write_text, real_subdir
 
 from . import run_state
@@ -173,7 +174,10 @@ class HeldOutEval(BaseCallback):
         """Evaluate now; save ``best.*`` if the score improved."""
         self._last = self.num_timesteps
         vecnorm = self.model.get_vec_normalize_env()
-        obs_rms = vecnorm.obs_rms if vecnorm is not None and vecnorm.norm_obs else None
+        obs_rms = None
+        if vecnorm is not None and vecnorm.norm_obs:  # the training env's own clip and epsilon
+            rms = vecnorm.obs_rms
+            obs_rms = ObsNormalization(rms.mean, rms.var, vecnorm.clip_obs, vecnorm.epsilon)
         if self.evaluate_fn is not None:
             metrics = self.evaluate_fn(self.model)
         else:

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.action_map import ActionMap
+from agents.observation_history import MAX_DEPTH
 from agents.untrusted import read_yaml_file
 from agents.zoo_config import (
     ACTIVATIONS,
@@ -218,6 +219,7 @@ ZOO_KEYS: dict[str, Any] = {
     "policy_kwargs": lambda v: None,  # checked by parse_policy_kwargs
     "_block": lambda v: None,
     "warm_start": lambda v: _warm_start_check(v),
+    "observation_history": _number(1, MAX_DEPTH, integer=True),
 }
 COMMON_KEYS: dict[str, Any] = {
     "learning_rate": _schedule,

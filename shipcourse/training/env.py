@@ -28,6 +28,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 
 import ship_course_env
 from agents.action_map import ActionMap, LearnerAction
+from agents.observation_history import ObservationHistory
 from ship_course_env.vector_env import ShipCourseVectorEnv
 
 from .config import VEC_KINDS, check_choice
@@ -251,6 +252,36 @@ class VecLearnerAction(VecEnvWrapper):
         return self.action_map.to_env(actions, obs, self._dt, self._rudder_max)
 
 
+class VecObservationHistory(VecEnvWrapper):
+    """The policy's observation with memory (:mod:`agents.observation_history`) for a whole SB3
+    ``VecEnv``: it sits outside :class:`VecLearnerAction` (the action map reads the env's own
+    observation) and inside the ``VecMonitor``. A terminal observation in ``infos`` becomes the
+    history observation of the ended episode's last frames; the new episode starts fresh."""
+
+    def __init__(self, venv: VecEnv, depth: int) -> None:
+        dt = float(venv.get_attr("dt", [0])[0])
+        width = int(np.prod(venv.observation_space.shape))
+        self.history = ObservationHistory(venv.num_envs, depth, width, dt)
+        bound = self.history.bounds(float(np.max(venv.observation_space.high)))
+        space = gym.spaces.Box(-bound, bound, dtype=np.float32)
+        super().__init__(venv, observation_space=space)
+
+    def reset(self) -> np.ndarray:
+        self.history.restart()
+        return self.history.push(self.venv.reset())
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        h = self.history
+        for i in np.flatnonzero(dones):
+            last = infos[i].get("terminal_observation")
+            if last is not None:
+                frames = np.concatenate([np.asarray(last, np.float64)[None], h.frames[i, :-1]])
+                infos[i]["terminal_observation"] = h.of(frames[None])[0]
+        h.restart(np.flatnonzero(dones))
+        return h.push(obs), rewards, dones, infos
+
+
 def env_factory(
     scenario: str, env_kwargs: dict[str, Any], action: dict[str, Any], seed: int
 ) -> Callable[[], gym.Env]:
@@ -275,15 +306,22 @@ def make_vec_env(
     vec: str,
     env_kwargs: dict[str, Any],
     action: dict[str, Any],
+    history: int = 1,
 ):
-    """``n_envs`` training envs (env ``i`` seeded ``seed + i``) in the chosen vector env."""
+    """``n_envs`` training envs (env ``i`` seeded ``seed + i``) in the chosen vector env; with
+    ``history = k > 1`` the policy reads the last ``k`` observations (``--vec native`` only)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     check_choice("vector env", vec, VEC_KINDS)
     if vec == "native":
         # The monitor outside the action map, as Monitor wraps LearnerAction below.
         native = make_sb3_vec_env(scenario, n_envs=n_envs, seed=seed, monitor=False, **env_kwargs)
-        return VecMonitor(VecLearnerAction(native, ActionMap(**action)))
+        mapped: VecEnv = VecLearnerAction(native, ActionMap(**action))
+        if history > 1:
+            mapped = VecObservationHistory(mapped, history)
+        return VecMonitor(mapped)
+    if history > 1:
+        raise ValueError(f"observation_history={history}: needs --vec native (got --vec {vec})")
     thunks = [env_factory(scenario, env_kwargs, action, seed + i) for i in range(n_envs)]
     if vec == "subproc" and n_envs > 1:
         return SubprocVecEnv(thunks)

@@ -234,20 +234,28 @@ def warm_start_model(
     from .warm_start import warm_start
 
     norm = normalize_kwargs(task.config) or {}
-    if norm.get("norm_obs", True) and normalize_kwargs(task.config) is not None:
+    normalized = normalize_kwargs(task.config) is not None
+    if normalized and norm.get("norm_obs", True) and norm.get("norm_reward", True):
         raise UsageError(
-            "warm_start: needs normalize norm_obs: false (the policy is cloned on the raw "
-            "observation, which VecNormalize's running statistics would then change)"
+            "warm_start: with normalize norm_obs: true needs norm_reward: false (the observation "
+            "statistics are fitted to the teacher's rollouts and then frozen, which would "
+            "freeze the reward's too)"
         )
     entry = dict(task.config["warm_start"])
-    if norm.get("norm_reward", True) and normalize_kwargs(task.config) is not None:
+    if normalized and norm.get("norm_reward", True):
         entry["value"] = 0  # the value targets would be in other units than training's
     vec = "native" if args.vec == "native" else "dummy"
     print("warm start: collecting teacher rollouts and cloning them", flush=True)
     record = warm_start(
         model,
         lambda n, seed, overrides: make_vec_env(
-            task.train_scenario, n, seed, vec, {**task.env_kwargs, **overrides}, action
+            task.train_scenario,
+            n,
+            seed,
+            vec,
+            {**task.env_kwargs, **overrides},
+            action,
+            history_depth(task.config),
         ),
         args.scenario,
         ActionMap(**action),
@@ -265,13 +273,21 @@ def env_spec(args: argparse.Namespace, task: Task, action: dict[str, Any]) -> di
 
     from agents.action_map import ActionMap
 
-    return {
+    spec = {
         "vec": args.vec,
         "n_envs": task.n_envs,
         "train_scenario": task.train_scenario,
         "env_kwargs": task.env_kwargs,
         "action_map": asdict(ActionMap(**action)),
     }
+    if history_depth(task.config) > 1:  # only then: earlier runs' checkpoints still fit
+        spec["observation_history"] = history_depth(task.config)
+    return spec
+
+
+def history_depth(config: dict[str, Any]) -> int:
+    """How many observations the policy reads (the block's ``observation_history``, default 1)."""
+    return int(config.get("observation_history", 1))
 
 
 def make_callbacks(
@@ -370,7 +386,13 @@ def train(
     action_map = ActionMap(**action)
     set_random_seed(args.seed)
     venv = make_vec_env(
-        task.train_scenario, task.n_envs, args.seed, args.vec, task.env_kwargs, action
+        task.train_scenario,
+        task.n_envs,
+        args.seed,
+        args.vec,
+        task.env_kwargs,
+        action,
+        history_depth(task.config),
     )
     # 2. A fresh model, or the last checkpoint of an interrupted run.
     model, state = build_or_restore(args, task, venv, action)
@@ -404,6 +426,8 @@ def run_metadata(
     meta = policy_metadata(args.algo, args.scenario, action_map, task.config, args.seed)
     if state.get("warm_start"):
         meta["warm_start"] = state["warm_start"]
+    if history_depth(task.config) > 1:
+        meta["observation_history"] = history_depth(task.config)
     meta.update(
         train_scenario=task.train_scenario,
         env_kwargs=task.env_kwargs,

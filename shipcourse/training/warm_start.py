@@ -13,6 +13,11 @@ scales (the episode's reference peaks ``H, R, A`` and max phi0) are unknown to a
 policy: the teacher uses the canonical episode's, and ``rate_scale`` (the yaw-rate scale its
 drift estimate assumes) above the canonical ``R`` over-cancels the drift on slow references,
 which damps, where under-cancelling it on fast ones lets the cubic drift escape.
+
+With ``tdc > 0`` the teacher is :class:`ObservationTDC` instead, for a policy with an
+observation history (``observation_history >= 2``): time-delay control on the last control
+interval's measured yaw-acceleration response, its gain estimated from the history too, so the
+cloned policy can represent it (it reads nothing the policy does not).
 """
 
 from __future__ import annotations
@@ -45,10 +50,14 @@ DEFAULTS: dict[str, float] = {
     "learning_rate": 1e-3,
     "value": 1,
     "critic_steps": 5000,
+    "tdc": 0.0,
 }
 #: The SAC actor's log std after cloning (exp(-3) x the authority: about 20 rad/s^2 of noise).
 SAC_LOG_STD = -3.0
 LABEL = "behaviour cloning from the observation-only PD teacher, then RL fine-tuning"
+TDC_LABEL = (
+    "behaviour cloning from the observation-history time-delay-control teacher, then RL fine-tuning"
+)
 
 
 @dataclass(frozen=True)
@@ -122,6 +131,129 @@ class ObservationPD:
         return np.clip(u / self.authority, -1.0, 1.0)[:, None]
 
 
+@dataclass(frozen=True)
+class ObservationTDC:
+    """Time-delay control (Youcef-Toumi and Ito 1990) on an observation history, as accel actions.
+
+    In the observation's units the error rate ``z = obs[1]`` obeys ``z' = g a + b`` with the
+    learner action ``a``, the gain ``g = scale rudder_max max phi0 / R`` and the drift and
+    reference terms ``b``. The last interval's rate ``z'`` (history block 1) and the action that
+    acted there (the applied rudder ``obs[6]`` in learner units, so a saturated rudder does not
+    wind up) give ``b``; the new action is ``a = a_last + (v - z') / g_hat`` (``jerk`` map:
+    ``(v - z') / g_hat``, the map adds it to the applied rudder), stable for
+    ``0 < g / g_hat < 2``. ``v = -kd (z - w)`` follows the scaled target rate error ``w``: the
+    heading loop's ``-kp/kd e`` limited to ``rate_limit`` and the total rate to ``rate_cap`` (as
+    in :class:`ObservationPD`).
+
+    ``g_hat = ratio scale rudder_max level (1 + c) / (rh h)`` is read from the history alone, on
+    the paper family (phi0 ``= level (sin + c)``, a one-sine reference): the phi0 entry
+    ``(sin + c) / (1 + c)`` and its rate give the offset ``c``; the reference entries' phase
+    advance gives ``rh = R / H`` (the reference's peak rate over the observation's heading
+    scale); ``H`` itself is 1 where the reference's amplitude is below the heading scale
+    (``rh`` over the phase rate is then below 1) and ``heading`` (a guess within the amplitude
+    range) otherwise; ``level`` is the canonical episode's. A ship's first observation (no
+    history: all rates zero) gets action 0.
+    """
+
+    kp: float
+    kd: float
+    rate_limit: float
+    rate_cap: float
+    ratio: float
+    scale: float
+    rudder_max: float
+    dt: float
+    heading_scale: float
+    rate_obs_scale: float
+    level: float
+    heading: float
+    offsets: tuple[float, float]
+    mode: str = "accel"
+    width: int = 8
+
+    @classmethod
+    def for_scenario(
+        cls, scenario: str, action_map: ActionMap, cfg: dict[str, float], width: int = 8
+    ) -> ObservationTDC:
+        """The teacher for the paper family's canonical constants and an ``accel`` action map."""
+        from ship_course_env.scenarios import make_scenario, scenario_family
+        from ship_course_env.schedules import PaperSinusoid
+
+        if action_map.mode not in ("accel", "jerk") or action_map.power != 1.0:
+            raise ValueError(
+                f"warm_start: the tdc teacher acts through the accel or jerk map with power 1; "
+                f"the config's action map is mode={action_map.mode!r}, power={action_map.power}"
+            )
+        canonical = make_scenario(scenario_family(scenario))
+        schedule = canonical.plant()[0]
+        if not isinstance(schedule, PaperSinusoid) or canonical.ship:
+            raise ValueError(
+                f"warm_start: tdc: the teacher reads the paper family's phi0 schedule; "
+                f"scenario {scenario!r} has {type(schedule).__name__}"
+            )
+        h, r, _ = canonical.scales()
+        ranges = {k: (lo, hi) for k, lo, hi in canonical.randomization}
+        amplitude = ranges.get("ref_amplitude_scale", (1.0, 1.0))
+        offsets = ranges.get("phi0_offset", (schedule.offset, schedule.offset))
+        # H = max(amplitude, heading_scale) (the scenario's scales): the geometric middle of its
+        # range where the amplitude exceeds the heading scale.
+        top = max(amplitude[1] * h, canonical.heading_scale)
+        heading = float(np.sqrt(canonical.heading_scale * top))
+        return cls(
+            cfg["kp"],
+            cfg["kd"],
+            cfg["rate_limit"],
+            cfg["rate_cap"],
+            cfg["tdc"],
+            action_map.scale,
+            canonical.rudder_max,
+            canonical.dt,
+            h,
+            r,
+            schedule.level,
+            heading,
+            offsets,
+            action_map.mode,
+            width,
+        )
+
+    def gain(self, now: np.ndarray, rate: np.ndarray) -> np.ndarray:
+        """``g_hat`` of every row from the current observations and their rates."""
+        # Reference phase rate from the (rate, acceleration) entries (cos, -sin) of the phase.
+        before = now - rate * self.dt
+        omega = (now[:, 3] * before[:, 4] - before[:, 3] * now[:, 4]) / self.dt
+        norm = np.maximum(now[:, 3] ** 2 + now[:, 4] ** 2, 1e-6)
+        rh = (now[:, 3] * rate[:, 2] + omega * now[:, 2] * -now[:, 4]) / norm
+        below = rh / np.maximum(omega, 1e-6) < 0.995
+        peak_rate = np.maximum(rh * np.where(below, 1.0, self.heading), 1e-3)
+        # phi0 offset: (p - 1 + u)^2 + p'^2 = u^2 with u = 1 / (1 + c).
+        p, dp = now[:, 5], rate[:, 5]
+        u = ((p - 1.0) ** 2 + dp**2) / np.maximum(2.0 * (1.0 - p), 1e-6)
+        offset = np.clip(1.0 / np.maximum(u, 1e-6) - 1.0, *self.offsets)
+        top = self.level * (1.0 + offset)
+        return self.ratio * self.scale * self.rudder_max * top / peak_rate
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Teacher actions, shape ``(n, 1)``, for history observations ``(n, depth * width)``."""
+        obs = np.asarray(obs, dtype=np.float64)
+        w = self.width
+        if obs.shape[1] < 2 * w:
+            raise ValueError("warm_start: the tdc teacher needs observation_history >= 2")
+        now, rate = obs[:, :w], obs[:, w : 2 * w]
+        # The jerk map adds to the applied rudder itself; the accel map needs it in its units.
+        frac = np.maximum(np.abs(now[:, 5]), 1e-3)
+        a_last = 0.0 if self.mode == "jerk" else now[:, 6] * frac / self.scale
+        kq = self.kp * self.heading_scale / self.rate_obs_scale
+        limit = self.rate_limit / self.rate_obs_scale
+        wanted = np.clip(-(kq / self.kd) * now[:, 0], -limit, limit)
+        target = np.clip(now[:, 3] + wanted, -self.rate_cap, self.rate_cap) - now[:, 3]
+        v = -self.kd * (now[:, 1] - target)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = a_last + (v - rate[:, 1]) / self.gain(now, rate)
+        fresh = ~np.any(rate != 0.0, axis=1)
+        return np.clip(np.where(fresh, 0.0, a), -1.0, 1.0)[:, None]
+
+
 def settings(entry: Any) -> dict[str, float]:
     """The ``warm_start`` entry with defaults filled in; ``ValueError`` naming a bad key."""
     if not isinstance(entry, dict):
@@ -183,7 +315,12 @@ class Rollouts:
 
 
 def collect(
-    venv: Any, teacher: ObservationPD, steps: int, noise: float, gamma: float, seed: int
+    venv: Any,
+    teacher: Callable[[np.ndarray], np.ndarray],
+    steps: int,
+    noise: float,
+    gamma: float,
+    seed: int,
 ) -> Rollouts:
     """Teacher rollouts on ``venv`` (an SB3 VecEnv taking learner actions): ``steps`` decisions
     of each env. Half the envs act noise-free (the teacher's own states), half with the action
@@ -343,15 +480,19 @@ def warm_start(
     overrides = {"horizon": cfg["horizon"]} if cfg["horizon"] > 0 else {}
     if overrides:
         check_horizon(scenario, cfg["horizon"])
-    teacher = ObservationPD.for_scenario(
-        scenario,
-        action_map,
-        cfg["kp"],
-        cfg["kd"],
-        cfg["rate_scale"],
-        cfg["rate_limit"],
-        cfg["rate_cap"],
-    )
+    teacher: ObservationPD | ObservationTDC
+    if cfg["tdc"] > 0:
+        teacher = ObservationTDC.for_scenario(scenario, action_map, cfg)
+    else:
+        teacher = ObservationPD.for_scenario(
+            scenario,
+            action_map,
+            cfg["kp"],
+            cfg["kd"],
+            cfg["rate_scale"],
+            cfg["rate_limit"],
+            cfg["rate_cap"],
+        )
     started = time.process_time()
     # SAC's replay buffer takes one step of all its envs at a time: collect with as many.
     n_envs = int(model.n_envs if hasattr(model, "replay_buffer") else cfg["n_envs"])
@@ -360,11 +501,21 @@ def warm_start(
         data = collect(venv, teacher, int(cfg["steps"]), cfg["noise"], gamma, seed)
     finally:
         venv.close()
-    losses = clone(model, data.obs, data.targets, data.returns, cfg, seed)
+    inputs = data.obs
+    vecnorm = model.get_vec_normalize_env()
+    if vecnorm is not None and vecnorm.norm_obs:
+        # The policy reads normalized observations: their statistics are the teacher rollouts',
+        # frozen from here on (running ones would move the inputs the clone was fitted on).
+        vecnorm.obs_rms.mean = data.obs.mean(axis=0).astype(np.float64)
+        vecnorm.obs_rms.var = data.obs.var(axis=0).astype(np.float64)
+        vecnorm.obs_rms.count = float(len(data.obs))
+        vecnorm.training = False
+        inputs = vecnorm.normalize_obs(data.obs)
+    losses = clone(model, inputs, data.targets, data.returns, cfg, seed)
     if hasattr(model, "replay_buffer"):
         warm_up_critic(model, data, int(cfg["critic_steps"]))
     return {
-        "label": LABEL,
+        "label": TDC_LABEL if isinstance(teacher, ObservationTDC) else LABEL,
         "teacher": asdict(teacher),
         "settings": cfg,
         "samples": len(data.obs),
