@@ -186,7 +186,11 @@ def test_warm_started_run_is_labelled(tmp_path: Path) -> None:
     assert meta["eval_history"][0]["timesteps"] == 0.0
 
 
-def test_warm_start_refuses_observation_normalization(tmp_path: Path, capsys) -> None:
+def test_warm_start_refuses_normalized_rewards_with_normalized_observations(
+    tmp_path: Path, capsys
+) -> None:
+    """The clone's observation statistics are frozen after fitting, which would freeze the
+    reward statistics too: normalized observations need norm_reward false."""
     spec = importlib.util.spec_from_file_location("train", ROOT / "train.py")
     train = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(train)
@@ -194,7 +198,7 @@ def test_warm_start_refuses_observation_normalization(tmp_path: Path, capsys) ->
             "--no-progress", "--out", str(tmp_path / "run"), "--hp", "normalize=true",
             "--hp", "warm_start={steps: 10}"]  # fmt: skip
     assert train.run(argv) == 2
-    assert "norm_obs: false" in capsys.readouterr().err
+    assert "norm_reward: false" in capsys.readouterr().err
 
 
 @pytest.mark.slow
