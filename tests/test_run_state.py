@@ -70,6 +70,30 @@ def test_the_vector_env_continues_mid_episode(tmp_path):
     assert b.episode_scenarios == a.episode_scenarios
 
 
+def test_the_observation_history_continues_mid_episode(tmp_path):
+    """A policy's observation history (its frames and fresh flags) is part of the run state:
+    restored into an env stack that has seen other frames, the next observations are equal."""
+    from shipcourse.training.env import make_vec_env
+
+    def stack():
+        return make_vec_env("paper-random", 2, 0, "native", {"horizon": 0.02},
+                            {"mode": "jerk", "scale": 0.003}, history=3)  # fmt: skip
+
+    a, b = stack(), stack()
+    a.reset()
+    b.reset()
+    acts = _actions(40, (2, 1)) * 0.01
+    for k in range(7):
+        a.step(acts[k])
+        b.step(acts[k + 20])
+    chain_a, chain_b = rs._vec_chain(a), rs._vec_chain(b)
+    states = [_through_file(rs._level_state(level), tmp_path) for level in chain_a]
+    for level, state in zip(chain_b, states, strict=True):
+        rs._restore_level(level, state)
+    for k in range(7, 30):  # on through an episode end at 20 steps
+        np.testing.assert_array_equal(a.step(acts[k])[0], b.step(acts[k])[0])
+
+
 def test_scenarios_are_rebuilt_only_from_known_classes():
     scenario = gym.make("ShipCourse-v0", scenario="mariner-slowdown").unwrapped.scenario
     plain = json.loads(json.dumps(rs.scenario_to_plain(scenario)))

@@ -266,6 +266,23 @@ class VecObservationHistory(VecEnvWrapper):
         space = gym.spaces.Box(-bound, bound, dtype=np.float32)
         super().__init__(venv, observation_space=space)
 
+    # The frames and fresh flags are the wrapper's step-to-step state (a checkpoint's run state).
+    @property
+    def frames(self) -> np.ndarray:
+        return self.history.frames
+
+    @frames.setter
+    def frames(self, value: np.ndarray) -> None:
+        self.history.frames = np.array(value, dtype=np.float64).reshape(self.history.frames.shape)
+
+    @property
+    def fresh(self) -> np.ndarray:
+        return self.history.fresh
+
+    @fresh.setter
+    def fresh(self, value: np.ndarray) -> None:
+        self.history.fresh = np.array(value, dtype=np.bool_).reshape(self.history.fresh.shape)
+
     def reset(self) -> np.ndarray:
         self.history.restart()
         return self.history.push(self.venv.reset())

@@ -11,7 +11,7 @@ the learner knows. This module adds what decides the next actions and transition
 * the training envs: every ship's state, clocks, parameters, noise buffer, episode scenario and
   generator (single envs and the native vector env alike), and the bookkeeping of the wrappers
   (``Monitor``/``VecMonitor`` episode sums, ``VecNormalize``'s discounted returns, the action
-  map's last observation).
+  map's last observation, the observation history's frames).
 
 Pickle-free (docs/security.md): one ``.npz`` of plain arrays (read with ``allow_pickle=False``)
 holding a JSON description in which the arrays are referenced by name. Scenarios are written as
@@ -216,7 +216,7 @@ def _attributes() -> dict[type, tuple[str, ...]]:
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from .env import VecLearnerAction
+    from .env import VecLearnerAction, VecObservationHistory
 
     return {
         # Monitor's episode times are wall-clock: a resumed run counts its own.
@@ -228,6 +228,7 @@ def _attributes() -> dict[type, tuple[str, ...]]:
         VecNormalize: ("returns", "old_obs", "old_reward"),
         VecMonitor: ("episode_returns", "episode_lengths", "episode_count"),
         VecLearnerAction: ("_obs",),
+        VecObservationHistory: ("frames", "fresh"),
     }
 
 
