@@ -167,5 +167,7 @@ def test_history_policy_trains_saves_and_acts(tmp_path: Path) -> None:
     assert len(traj.t) == 50 and np.isfinite(traj.action).all()
     meta["observation_history"] = 3
     (out / "best.json").write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match=r"observation shape \(16,\) does not match the env's \(24,\)"):
+    with pytest.raises(
+        ValueError, match=r"observation shape \(16,\) does not match the env's \(24,\)"
+    ):
         make_agent("ppo", env, path=out / "best.zip")
