@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
 
 from shipcourse import training as T
@@ -259,8 +260,8 @@ def test_same_seed_same_policy(tmp_path: Path, ppo_seed_3: Path) -> None:
 
 
 def test_selection_ranks_any_crash_below_every_crash_free_checkpoint() -> None:
-    """The held-out score: mean return of the randomized and perturbed episodes, and a crash in
-    any of them outranks any return difference (fewer crashes above more)."""
+    """The held-out score: mean return of the randomized, perturbed and corner episodes, and a
+    crash in any of them outranks any return difference (fewer crashes above more)."""
     from shipcourse.training.evaluation import eval_score
 
     def metrics(ret: float, crashed: float) -> dict[str, float]:
@@ -278,3 +279,19 @@ def test_selection_ranks_any_crash_below_every_crash_free_checkpoint() -> None:
     assert crashed_high < crash_free_low
     assert eval_score(metrics(100.0, 1.0)) < crashed_high
     assert eval_score({"canonical/return": 5.0, "canonical/crashed": 1.0}) < 5.0 - 1e8
+    corner = {**metrics(20_000.0, 0.0), "singular/return": 17_000.0, "singular/crashed": 1 / 3}
+    assert eval_score(corner) == pytest.approx(19_000.0 - 1e9 / 9)  # a corner crash counts
+
+
+def test_selection_covers_phi0s_near_singular_corner() -> None:
+    """Where phi0's offset is randomized, the selection adds episodes with it at the low end of
+    its range (the deepest dips), on seeds of their own; elsewhere nothing is added."""
+    from shipcourse.training.evaluation import HELD_OUT_SEED, singular_corner
+
+    assert singular_corner("paper-random") == {"phi0_offset": 1.01}
+    assert singular_corner("frigate-turns-random") == {}
+    assert singular_corner("mariner-slowdown-random") == {}
+    env = gym.make("ShipCourse-v0", scenario="paper-random", **singular_corner("paper-random"))
+    env.reset(seed=HELD_OUT_SEED + 7)
+    drawn = env.unwrapped.episode_scenario
+    assert drawn.phi0_schedule.offset == 1.01 and drawn.ref_amplitude_scale != 1.0

@@ -97,8 +97,8 @@ class ResumableCheckpoint(BaseCallback):
 
 #: Why ``best.*`` of a plain learner is the policy it is.
 SELECTED = (
-    "best held-out score (mean return, randomized and perturbed episodes; any crash there ranks "
-    "below every crash-free checkpoint)"
+    "best held-out score (mean return, randomized, perturbed and phi0-corner episodes; any crash "
+    "there ranks below every crash-free checkpoint)"
 )
 
 

@@ -55,8 +55,9 @@ def evaluate(
     env_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, float]:
     """Metrics on the canonical scenario (one episode: it is deterministic), on ``n_random``
-    held-out seeds of its randomized variant and on ``n_random`` more with a model error
-    (``PERTURBATIONS``, in turn), with the standard action space and reward.
+    held-out seeds of its randomized variant, on ``n_random`` more with a model error
+    (``PERTURBATIONS``, in turn) and, where phi0's offset is randomized, on ``n_random`` more at
+    its near-singular corner (:func:`singular_corner`), with the standard action space and reward.
 
     ``env_kwargs`` change the task for every agent alike (``train.py --env``); a config's
     training-only curriculum overrides never reach the evaluation.
@@ -65,14 +66,17 @@ def evaluate(
     base = base_scenario(scenario)
     out: dict[str, float] = {}
     perturbed = [HELD_OUT_SEED + 1 + n_random + i for i in range(n_random)]
-    for label, name, seeds in (
-        ("canonical", base, [HELD_OUT_SEED]),
-        ("random", randomized_variant(base), [HELD_OUT_SEED + 1 + i for i in range(n_random)]),
-        ("perturbed", randomized_variant(base), perturbed),
+    corner = singular_corner(randomized_variant(base))
+    singular = [HELD_OUT_SEED + 1 + 2 * n_random + i for i in range(n_random if corner else 0)]
+    for label, name, seeds, overrides in (
+        ("canonical", base, [HELD_OUT_SEED], {}),
+        ("random", randomized_variant(base), [HELD_OUT_SEED + 1 + i for i in range(n_random)], {}),
+        ("perturbed", randomized_variant(base), perturbed, {}),
+        ("singular", randomized_variant(base), singular, corner),
     ):
         if not seeds:
             continue
-        env = gym.make(ship_course_env.ENV_ID, scenario=name, **env_kwargs)
+        env = gym.make(ship_course_env.ENV_ID, scenario=name, **{**env_kwargs, **overrides})
         runs = [
             run_episode(model, obs_rms, action_map, env, s, _perturbation(label, k))
             for k, s in enumerate(seeds)
@@ -90,6 +94,16 @@ def _perturbation(label: str, k: int) -> dict[str, Any] | None:
     return {"model_error": PERTURBATIONS[k % len(PERTURBATIONS)]}
 
 
+def singular_corner(scenario: str) -> dict[str, float]:
+    """Overrides that pin ``scenario``'s randomized phi0 offset at the low end of its range, where
+    phi0's dips come closest to zero (the paper case: 1.01, phi0 down to 1 % of its level), or
+    ``{}`` where the offset is not randomized. The other parameters are drawn as usual."""
+    from ship_course_env.scenarios import make_scenario
+
+    ranges = {key: low for key, low, _ in make_scenario(scenario).randomization}
+    return {"phi0_offset": ranges["phi0_offset"]} if "phi0_offset" in ranges else {}
+
+
 #: What a crash in the selection episodes costs the score: more than any return (per-step rewards
 #: lie in [0, 1] and no preset's episode has 1e6 steps), so a checkpoint that crashes any of
 #: them ranks below every crash-free one, and fewer crashes rank above more.
@@ -98,10 +112,11 @@ CRASH_RANK = 1e9
 
 def eval_score(metrics: dict[str, float]) -> float:
     """One number to pick the best model: the mean return of the held-out randomized episodes,
-    plain and perturbed (not the canonical episode, which is the benchmark's test, unless no
-    held-out episode was run), minus ``CRASH_RANK`` times their crash rate: the return ranks
-    crash-free checkpoints, and a crash anywhere outranks any return difference."""
-    labels = ("random", "perturbed")
+    plain, perturbed and at phi0's near-singular corner (not the canonical episode, which is the
+    benchmark's test, unless no held-out episode was run), minus ``CRASH_RANK`` times their
+    crash rate: the return ranks crash-free checkpoints, and a crash anywhere outranks any
+    return difference."""
+    labels = ("random", "perturbed", "singular")
     if not any(f"{label}/return" in metrics for label in labels):
         labels = ("canonical",)  # --eval-episodes 0: only the canonical episode was run
     values = [metrics[f"{label}/return"] for label in labels if f"{label}/return" in metrics]

@@ -34,7 +34,10 @@ if TYPE_CHECKING:  # the config check imports this module: keep it light
 #: The ``warm_start`` entry's keys and defaults (gains in 1/s^2 and 1/s, ``rate_cap`` in units of
 #: the episode's peak reference rate (10, the observation's bound: none), ``horizon`` the
 #: collection episodes' length in s (0: the training env's), ``steps`` in decisions per
-#: collection env, ``noise`` the std of the executed action's perturbation).
+#: collection env, ``noise`` the std of the executed action's perturbation, ``tdc`` the
+#: :class:`ObservationTDC` teacher's gain factor (0: the :class:`ObservationPD` teacher),
+#: ``singular`` the fraction of ``n_envs`` added as collection envs at phi0's near-singular
+#: corner, :func:`shipcourse.training.evaluation.singular_corner`; PPO only).
 DEFAULTS: dict[str, float] = {
     "kp": 20000.0,
     "kd": 450.0,
@@ -51,6 +54,7 @@ DEFAULTS: dict[str, float] = {
     "value": 1,
     "critic_steps": 5000,
     "tdc": 0.0,
+    "singular": 0.0,
 }
 #: The SAC actor's log std after cloning (exp(-3) x the authority: about 20 rad/s^2 of noise).
 SAC_LOG_STD = -3.0
@@ -368,6 +372,30 @@ def collect(
     )
 
 
+def concat(a: Rollouts, b: Rollouts) -> Rollouts:
+    """Two collections as one (PPO's clone: rows need not be step-major)."""
+    fields = ("obs", "targets", "returns", "executed", "rewards", "next_obs", "dones", "timeouts")
+    joined = {f: np.concatenate([getattr(a, f), getattr(b, f)]) for f in fields}
+    return Rollouts(**joined, crashes=a.crashes + b.crashes)
+
+
+def _collect_in(
+    make_venv: Callable[[int, int, dict[str, Any]], Any],
+    n_envs: int,
+    venv_seed: int,
+    overrides: dict[str, Any],
+    teacher: Callable[[np.ndarray], np.ndarray],
+    cfg: dict[str, float],
+    gamma: float,
+    seed: int,
+) -> Rollouts:
+    venv = make_venv(n_envs, venv_seed, overrides)
+    try:
+        return collect(venv, teacher, int(cfg["steps"]), cfg["noise"], gamma, seed)
+    finally:
+        venv.close()
+
+
 def warm_up_critic(model: Any, data: Rollouts, gradient_steps: int) -> None:
     """SAC: the teacher's transitions into the replay buffer, then ``gradient_steps`` of SAC's
     own updates with the actor restored afterwards, so fine-tuning starts from a critic fitted to
@@ -496,11 +524,20 @@ def warm_start(
     started = time.process_time()
     # SAC's replay buffer takes one step of all its envs at a time: collect with as many.
     n_envs = int(model.n_envs if hasattr(model, "replay_buffer") else cfg["n_envs"])
-    venv = make_venv(n_envs, 7_000 + 64 * seed, overrides)
-    try:
-        data = collect(venv, teacher, int(cfg["steps"]), cfg["noise"], gamma, seed)
-    finally:
-        venv.close()
+    data = _collect_in(make_venv, n_envs, 7_000 + 64 * seed, overrides, teacher, cfg, gamma, seed)
+    corner = round(cfg["singular"] * n_envs)
+    if corner:
+        # More of phi0's near-singular corner than the training distribution holds: there a
+        # clone's errors crash soonest (the teacher's do not).
+        from ship_course_env.scenarios import randomized_variant
+
+        from .evaluation import singular_corner
+
+        if hasattr(model, "replay_buffer"):
+            raise ValueError("warm_start: singular: PPO only (SAC's buffer takes its envs' steps)")
+        pinned = {**overrides, **singular_corner(randomized_variant(scenario))}
+        extra = _collect_in(make_venv, corner, 9_000 + 64 * seed, pinned, teacher, cfg, gamma, seed)
+        data = concat(data, extra)
     inputs = data.obs
     vecnorm = model.get_vec_normalize_env()
     if vecnorm is not None and vecnorm.norm_obs:
