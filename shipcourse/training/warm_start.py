@@ -37,7 +37,8 @@ if TYPE_CHECKING:  # the config check imports this module: keep it light
 #: collection env, ``noise`` the std of the executed action's perturbation, ``tdc`` the
 #: :class:`ObservationTDC` teacher's gain factor (0: the :class:`ObservationPD` teacher),
 #: ``singular`` the fraction of ``n_envs`` added as collection envs at phi0's near-singular
-#: corner, :func:`shipcourse.training.evaluation.singular_corner`; PPO only).
+#: corner, :func:`shipcourse.training.evaluation.singular_corner`; ``dagger`` rounds in which
+#: the clone acts, the teacher labels and the clone is refitted; PPO only).
 DEFAULTS: dict[str, float] = {
     "kp": 20000.0,
     "kd": 450.0,
@@ -55,6 +56,7 @@ DEFAULTS: dict[str, float] = {
     "critic_steps": 5000,
     "tdc": 0.0,
     "singular": 0.0,
+    "dagger": 0,
 }
 #: The SAC actor's log std after cloning (exp(-3) x the authority: about 20 rad/s^2 of noise).
 SAC_LOG_STD = -3.0
@@ -274,6 +276,8 @@ def settings(entry: Any) -> dict[str, float]:
     for key in ("steps", "n_envs", "epochs", "batch_size"):
         if out[key] < 1 or out[key] != int(out[key]):
             raise ValueError(f"warm_start: {key}={out[key]!r}: must be an integer >= 1")
+    if out["dagger"] != int(out["dagger"]):
+        raise ValueError(f"warm_start: dagger={out['dagger']!r}: must be an integer >= 0")
     return out
 
 
@@ -325,11 +329,14 @@ def collect(
     noise: float,
     gamma: float,
     seed: int,
+    actor: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> Rollouts:
     """Teacher rollouts on ``venv`` (an SB3 VecEnv taking learner actions): ``steps`` decisions
     of each env. Half the envs act noise-free (the teacher's own states), half with the action
     perturbed by ``noise`` (states nearby that the student reaches once its actions deviate:
-    DART, Laskey et al. 2017); the targets are always the teacher's clean actions."""
+    DART, Laskey et al. 2017); the targets are always the teacher's clean actions. With
+    ``actor`` (the student) the student acts instead and the teacher only labels the states it
+    reaches (DAgger, Ross et al. 2011)."""
     rng = np.random.default_rng(seed)
     obs = venv.reset()
     n, width = venv.num_envs, obs.shape[1]
@@ -341,7 +348,8 @@ def collect(
     for k in range(steps):
         a = teacher(obs)
         all_obs[k], targets[k] = obs, a
-        executed[k] = np.clip(a + sigma * rng.standard_normal(a.shape), -1.0, 1.0)
+        acted = a if actor is None else np.asarray(actor(obs), dtype=np.float32).reshape(a.shape)
+        executed[k] = np.clip(acted + sigma * rng.standard_normal(a.shape), -1.0, 1.0)
         obs, rewards[k], dones[k], infos = venv.step(executed[k])
         next_obs[k] = obs
         for i in np.flatnonzero(dones[k]):
@@ -379,6 +387,24 @@ def concat(a: Rollouts, b: Rollouts) -> Rollouts:
     return Rollouts(**joined, crashes=a.crashes + b.crashes)
 
 
+def _corner(scenario: str) -> dict[str, Any]:
+    from ship_course_env.scenarios import randomized_variant
+
+    from .evaluation import singular_corner
+
+    return singular_corner(randomized_variant(scenario))
+
+
+def _student(model: Any, vecnorm: Any) -> Callable[[np.ndarray], np.ndarray]:
+    """The model's deterministic action on raw observations (normalized as in training)."""
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        x = vecnorm.normalize_obs(obs) if vecnorm is not None and vecnorm.norm_obs else obs
+        return model.policy.predict(x, deterministic=True)[0]
+
+    return act
+
+
 def _collect_in(
     make_venv: Callable[[int, int, dict[str, Any]], Any],
     n_envs: int,
@@ -388,10 +414,11 @@ def _collect_in(
     cfg: dict[str, float],
     gamma: float,
     seed: int,
+    actor: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> Rollouts:
     venv = make_venv(n_envs, venv_seed, overrides)
     try:
-        return collect(venv, teacher, int(cfg["steps"]), cfg["noise"], gamma, seed)
+        return collect(venv, teacher, int(cfg["steps"]), cfg["noise"], gamma, seed, actor)
     finally:
         venv.close()
 
@@ -524,20 +551,26 @@ def warm_start(
     started = time.process_time()
     # SAC's replay buffer takes one step of all its envs at a time: collect with as many.
     n_envs = int(model.n_envs if hasattr(model, "replay_buffer") else cfg["n_envs"])
-    data = _collect_in(make_venv, n_envs, 7_000 + 64 * seed, overrides, teacher, cfg, gamma, seed)
     corner = round(cfg["singular"] * n_envs)
-    if corner:
-        # More of phi0's near-singular corner than the training distribution holds: there a
-        # clone's errors crash soonest (the teacher's do not).
-        from ship_course_env.scenarios import randomized_variant
+    if (corner or cfg["dagger"]) and hasattr(model, "replay_buffer"):
+        raise ValueError(
+            "warm_start: singular, dagger: PPO only (SAC's buffer takes its envs' steps)"
+        )
+    pinned = {**overrides, **_corner(scenario)} if corner else {}
 
-        from .evaluation import singular_corner
+    def gather(round_: int, actor: Callable[[np.ndarray], np.ndarray] | None) -> Rollouts:
+        base = 7_000 + 64 * seed + 100_000 * round_
+        data = _collect_in(make_venv, n_envs, base, overrides, teacher, cfg, gamma, seed, actor)
+        if corner:
+            # More of phi0's near-singular corner than the training distribution holds: there a
+            # clone's errors crash soonest (the teacher's do not).
+            extra = _collect_in(make_venv, corner, base + 2_000, pinned, teacher, cfg, gamma,
+                                seed, actor)  # fmt: skip
+            data = concat(data, extra)
+        return data
 
-        if hasattr(model, "replay_buffer"):
-            raise ValueError("warm_start: singular: PPO only (SAC's buffer takes its envs' steps)")
-        pinned = {**overrides, **singular_corner(randomized_variant(scenario))}
-        extra = _collect_in(make_venv, corner, 9_000 + 64 * seed, pinned, teacher, cfg, gamma, seed)
-        data = concat(data, extra)
+    data = gather(0, None)
+    teacher_crashes = data.crashes
     inputs = data.obs
     vecnorm = model.get_vec_normalize_env()
     if vecnorm is not None and vecnorm.norm_obs:
@@ -549,6 +582,18 @@ def warm_start(
         vecnorm.training = False
         inputs = vecnorm.normalize_obs(data.obs)
     losses = clone(model, inputs, data.targets, data.returns, cfg, seed)
+    student_crashes = []
+    for round_ in range(1, int(cfg["dagger"]) + 1):
+        # The clone acts, the teacher labels; the clone is refitted on everything so far.
+        more = gather(round_, _student(model, vecnorm))
+        student_crashes.append(more.crashes)
+        data = concat(data, more)
+        fit = (
+            vecnorm.normalize_obs(data.obs)
+            if vecnorm is not None and vecnorm.norm_obs
+            else data.obs
+        )
+        losses = clone(model, fit, data.targets, data.returns, cfg, seed + round_)
     if hasattr(model, "replay_buffer"):
         warm_up_critic(model, data, int(cfg["critic_steps"]))
     return {
@@ -556,7 +601,8 @@ def warm_start(
         "teacher": asdict(teacher),
         "settings": cfg,
         "samples": len(data.obs),
-        "teacher_crashes": data.crashes,
+        "teacher_crashes": teacher_crashes,
+        "student_crashes": student_crashes,
         "losses": losses,
         "cpu_s": round(time.process_time() - started, 1),
     }
