@@ -101,6 +101,12 @@ def test_returns_are_known_before_a_crash_and_unknown_before_the_horizon() -> No
     np.testing.assert_allclose(data.returns[5:12], expected)
     assert np.isnan(data.returns[12:]).all()  # the collection ends within 8 steps
     assert data.crashes == 1
+    # Steps since each episode's reset; the first 3 of each counted 3 times by the fit.
+    assert data.ages.tolist() == [*range(5), *range(7), *range(8)]
+    rows = data.repeated_starts(3, 3)
+    assert np.bincount(rows, minlength=20).tolist() == [3, 3, 3, 1, 1] + [3, 3, 3] + [1] * 4 + [
+        3, 3, 3] + [1] * 5  # fmt: skip
+    assert data.repeated_starts(3, 1).tolist() == list(range(20))
 
 
 def test_teacher_tracks_the_canonical_episode() -> None:

@@ -38,7 +38,8 @@ if TYPE_CHECKING:  # the config check imports this module: keep it light
 #: :class:`ObservationTDC` teacher's gain factor (0: the :class:`ObservationPD` teacher),
 #: ``singular`` the fraction of ``n_envs`` added as collection envs at phi0's near-singular
 #: corner, :func:`shipcourse.training.evaluation.singular_corner`; ``dagger`` rounds in which
-#: the clone acts, the teacher labels and the clone is refitted; PPO only).
+#: the clone acts, the teacher labels and the clone is refitted; PPO only; every episode's first
+#: ``start_steps`` samples count ``start_weight`` times in the fit).
 DEFAULTS: dict[str, float] = {
     "kp": 20000.0,
     "kd": 450.0,
@@ -57,6 +58,8 @@ DEFAULTS: dict[str, float] = {
     "tdc": 0.0,
     "singular": 0.0,
     "dagger": 0,
+    "start_steps": 100,
+    "start_weight": 1,
 }
 #: The SAC actor's log std after cloning (exp(-3) x the authority: about 20 rad/s^2 of noise).
 SAC_LOG_STD = -3.0
@@ -276,8 +279,9 @@ def settings(entry: Any) -> dict[str, float]:
     for key in ("steps", "n_envs", "epochs", "batch_size"):
         if out[key] < 1 or out[key] != int(out[key]):
             raise ValueError(f"warm_start: {key}={out[key]!r}: must be an integer >= 1")
-    if out["dagger"] != int(out["dagger"]):
-        raise ValueError(f"warm_start: dagger={out['dagger']!r}: must be an integer >= 0")
+    for key in ("dagger", "start_steps", "start_weight"):
+        if out[key] != int(out[key]):
+            raise ValueError(f"warm_start: {key}={out[key]!r}: must be an integer >= 0")
     return out
 
 
@@ -319,7 +323,17 @@ class Rollouts:
     next_obs: np.ndarray  # (n, 8) the next observation (the ended episode's last one at an end)
     dones: np.ndarray  # (n,) an episode ended (crash or horizon)
     timeouts: np.ndarray  # (n,) it ended at the horizon, not by a crash
+    ages: np.ndarray  # (n,) steps since the episode's reset (0: its first observation)
     crashes: int = 0
+
+    def repeated_starts(self, steps: int, weight: int) -> np.ndarray:
+        """Row indices with every row of an episode's first ``steps`` repeated ``weight`` times
+        (the start from rest is a sliver of the samples and where a clone crashes soonest)."""
+        rows = np.arange(len(self.obs))
+        if weight <= 1 or steps <= 0:
+            return rows
+        early = rows[self.ages < steps]
+        return np.concatenate([rows, np.repeat(early, weight - 1)])
 
 
 def collect(
@@ -344,8 +358,10 @@ def collect(
     all_obs, next_obs = np.empty((*shape, width), np.float32), np.empty((*shape, width), np.float32)
     targets, executed = np.empty((*shape, 1), np.float32), np.empty((*shape, 1), np.float32)
     rewards, dones, timeouts = np.empty(shape), np.empty(shape, bool), np.zeros(shape, bool)
+    ages, age = np.empty(shape, np.int64), np.zeros(n, np.int64)
     sigma = np.where(np.arange(n) % 2 == 0, 0.0, noise)[:, None]
     for k in range(steps):
+        ages[k] = age
         a = teacher(obs)
         all_obs[k], targets[k] = obs, a
         acted = a if actor is None else np.asarray(actor(obs), dtype=np.float32).reshape(a.shape)
@@ -355,6 +371,7 @@ def collect(
         for i in np.flatnonzero(dones[k]):
             next_obs[k, i] = infos[i]["terminal_observation"]
             timeouts[k, i] = bool(infos[i].get("TimeLimit.truncated", False))
+        age = np.where(dones[k], 0, age + 1)
     # Returns-to-go, cut at each episode end. A crash ends the return; at the horizon or the
     # collection's end the return goes on unseen (training bootstraps at the horizon), so where
     # such an end follows within ``tail`` steps (the remainder would weigh more than 1e-3 of the
@@ -376,13 +393,24 @@ def collect(
         next_obs.reshape(-1, width),
         dones.reshape(-1),
         timeouts.reshape(-1),
+        ages.reshape(-1),
         crashes=int((dones & ~timeouts).sum()),
     )
 
 
 def concat(a: Rollouts, b: Rollouts) -> Rollouts:
     """Two collections as one (PPO's clone: rows need not be step-major)."""
-    fields = ("obs", "targets", "returns", "executed", "rewards", "next_obs", "dones", "timeouts")
+    fields = (
+        "obs",
+        "targets",
+        "returns",
+        "executed",
+        "rewards",
+        "next_obs",
+        "dones",
+        "timeouts",
+        "ages",
+    )
     joined = {f: np.concatenate([getattr(a, f), getattr(b, f)]) for f in fields}
     return Rollouts(**joined, crashes=a.crashes + b.crashes)
 
@@ -571,29 +599,31 @@ def warm_start(
 
     data = gather(0, None)
     teacher_crashes = data.crashes
-    inputs = data.obs
     vecnorm = model.get_vec_normalize_env()
-    if vecnorm is not None and vecnorm.norm_obs:
+    scaled = vecnorm is not None and vecnorm.norm_obs
+    if scaled:
         # The policy reads normalized observations: their statistics are the teacher rollouts',
         # frozen from here on (running ones would move the inputs the clone was fitted on).
         vecnorm.obs_rms.mean = data.obs.mean(axis=0).astype(np.float64)
         vecnorm.obs_rms.var = data.obs.var(axis=0).astype(np.float64)
         vecnorm.obs_rms.count = float(len(data.obs))
         vecnorm.training = False
-        inputs = vecnorm.normalize_obs(data.obs)
-    losses = clone(model, inputs, data.targets, data.returns, cfg, seed)
+
+    def normalized(obs: np.ndarray) -> np.ndarray:
+        return vecnorm.normalize_obs(obs) if scaled else obs
+
+    rows = data.repeated_starts(int(cfg["start_steps"]), int(cfg["start_weight"]))
+    inputs = normalized(data.obs)
+    losses = clone(model, inputs[rows], data.targets[rows], data.returns[rows], cfg, seed)
     student_crashes = []
     for round_ in range(1, int(cfg["dagger"]) + 1):
         # The clone acts, the teacher labels; the clone is refitted on everything so far.
         more = gather(round_, _student(model, vecnorm))
         student_crashes.append(more.crashes)
         data = concat(data, more)
-        fit = (
-            vecnorm.normalize_obs(data.obs)
-            if vecnorm is not None and vecnorm.norm_obs
-            else data.obs
-        )
-        losses = clone(model, fit, data.targets, data.returns, cfg, seed + round_)
+        fit = normalized(data.obs)
+        rows = data.repeated_starts(int(cfg["start_steps"]), int(cfg["start_weight"]))
+        losses = clone(model, fit[rows], data.targets[rows], data.returns[rows], cfg, seed + round_)
     if hasattr(model, "replay_buffer"):
         warm_up_critic(model, data, int(cfg["critic_steps"]))
     return {
