@@ -45,12 +45,13 @@ default: &default
 #   python train.py $C --resume --timesteps 1100000 --hp 'env_kwargs={scenario: paper-random,
 #     phi0_level: 1000.0, phi0_offset: 1.01}'
 # Those stages are pure RL. The shipped models/ppo-paper is NOT: a warm start (behaviour cloning
-# of the observation-history TDC teacher, shipcourse/training/warm_start.py; labelled
-# `warm_start` in its metadata), then PPO fine-tuning on paper-random from t = 0 with this
-# block's settings and the overrides below: the policy reads a 2-observation history, acts
+# of the observation-history TDC teacher with one DAgger round, shipcourse/training/warm_start.py;
+# labelled `warm_start` in its metadata), then PPO fine-tuning on paper-random from t = 0 with
+# this block's settings and the overrides below: the policy reads a 2-observation history, acts
 # through the jerk map, observation statistics fitted to the teacher's rollouts and frozen,
-# lr 3e-5, clip 0.1, log std -5, 128x128. Seeds 0-2 (docs/training.md, "Shipped policies"):
-#   python train.py --algo ppo --scenario paper --vec native --seed S --timesteps 600000
+# lr 3e-5, clip 0.1, log std -5, 128x128. Seeds 0-2; the selection kept the clone (step 0) in
+# every seed, seed 1 shipped (docs/training.md, "Shipped policies"):
+#   python train.py --algo ppo --scenario paper --vec native --seed S --timesteps 300000
 #     --eval-every 100000 --eval-episodes 3
 #     --hp "normalize={'norm_obs': True, 'norm_reward': False, 'clip_obs': 1000.0}"
 #     --hp 'env_kwargs={scenario: paper-random}' --hp learning_rate=3e-5 --hp clip_range=0.1
@@ -58,7 +59,8 @@ default: &default
 #     --hp observation_history=2
 #     --hp 'env_wrapper=[{agents.action_map.LearnerAction: {mode: jerk, scale: 0.003}}]'
 #     --hp 'warm_start={tdc: 0.9, kp: 18850, kd: 150, rate_limit: 0.19, rate_cap: 1.1,
-#     horizon: 7, steps: 40000, n_envs: 32, noise: 0.01, epochs: 30}'
+#     horizon: 7, steps: 40000, n_envs: 32, noise: 0.01, epochs: 20, singular: 0.25,
+#     start_weight: 20, dagger: 1}'
 # The memoryless warm start it replaced (ObservationPD, accel 0.004; seed 10008 crashed):
 #   python train.py --algo ppo --scenario paper --vec native --seed S --timesteps 1000000
 #     --eval-every 200000 --eval-episodes 3 --hp normalize=false
