@@ -156,6 +156,14 @@ def sample(scenario: Scenario, rng: np.random.Generator) -> Scenario:
     return drawn
 
 
+def singular_corner(scenario: str) -> dict[str, float]:
+    """Overrides that pin ``scenario``'s randomized phi0 offset at the low end of its range, where
+    phi0's dips come closest to zero (the paper case: 1.01, phi0 down to 1 % of its level), or
+    ``{}`` where the offset is not randomized. The other parameters are drawn as usual."""
+    ranges = {key: low for key, low, _ in make_scenario(scenario).randomization}
+    return {"phi0_offset": ranges["phi0_offset"]} if "phi0_offset" in ranges else {}
+
+
 # ---- presets --------------------------------------------------------------------------------
 def _paper() -> Scenario:
     return Scenario(

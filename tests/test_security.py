@@ -168,7 +168,8 @@ def test_loaded_policy_acts_like_the_sb3_model(tmp_path: Path) -> None:
     path = MODELS_DIR / "ppo-paper.zip"
     policy, _, _, _ = load_policy(path, "ppo")
     reference = PPO.load(str(path), device="cpu")  # unpickles: only for our own shipped file
-    x = np.random.default_rng(0).uniform(-3, 3, (20, 8)).astype(np.float32)
+    width = policy.observation_space.shape[0]  # 8 x the policy's observation history
+    x = np.random.default_rng(0).uniform(-3, 3, (20, width)).astype(np.float32)
     for obs in x:
         np.testing.assert_array_equal(
             policy.predict(obs, deterministic=True)[0],
@@ -278,7 +279,7 @@ def _edited_copy(tmp_path: Path, edit) -> Path:
     [
         (lambda m: m["action_map"].update(mode="rate"), ["action_map", "training config"]),
         (lambda m: m["action_map"].update(power=2.0), ["action_map", "power=1.0"]),
-        (lambda m: m.update(observation_shape=[9]), ["observation_shape (9,)", "(8,)"]),
+        (lambda m: m.update(observation_shape=[9]), ["observation_shape (9,)", "in the archive"]),
         (lambda m: m.update(action_shape=[2]), ["action_shape (2,)", "(1,)"]),
         (lambda m: m.update(env_action_mode="rate"), ["action_mode='rate'", "'angle'"]),
         (lambda m: m.update(normalization="best.vecnormalize.pkl"), ["pickle", "convert"]),

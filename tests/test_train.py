@@ -286,7 +286,8 @@ def test_selection_ranks_any_crash_below_every_crash_free_checkpoint() -> None:
 def test_selection_covers_phi0s_near_singular_corner() -> None:
     """Where phi0's offset is randomized, the selection adds episodes with it at the low end of
     its range (the deepest dips), on seeds of their own; elsewhere nothing is added."""
-    from shipcourse.training.evaluation import HELD_OUT_SEED, singular_corner
+    from ship_course_env.scenarios import singular_corner
+    from shipcourse.training.evaluation import HELD_OUT_SEED
 
     assert singular_corner("paper-random") == {"phi0_offset": 1.01}
     assert singular_corner("frigate-turns-random") == {}

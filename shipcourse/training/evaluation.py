@@ -12,7 +12,7 @@ import ship_course_env
 from agents.action_map import ActionMap
 from agents.learned import LearnedAgent
 from ship_course_env.rollout import rollout
-from ship_course_env.scenarios import randomized_variant
+from ship_course_env.scenarios import randomized_variant, singular_corner
 
 from .config import base_scenario
 
@@ -92,16 +92,6 @@ def _perturbation(label: str, k: int) -> dict[str, Any] | None:
     if label != "perturbed":
         return None
     return {"model_error": PERTURBATIONS[k % len(PERTURBATIONS)]}
-
-
-def singular_corner(scenario: str) -> dict[str, float]:
-    """Overrides that pin ``scenario``'s randomized phi0 offset at the low end of its range, where
-    phi0's dips come closest to zero (the paper case: 1.01, phi0 down to 1 % of its level), or
-    ``{}`` where the offset is not randomized. The other parameters are drawn as usual."""
-    from ship_course_env.scenarios import make_scenario
-
-    ranges = {key: low for key, low, _ in make_scenario(scenario).randomization}
-    return {"phi0_offset": ranges["phi0_offset"]} if "phi0_offset" in ranges else {}
 
 
 #: What a crash in the selection episodes costs the score: more than any return (per-step rewards

@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # the config check imports this module: keep it light
 #: collection env, ``noise`` the std of the executed action's perturbation, ``tdc`` the
 #: :class:`ObservationTDC` teacher's gain factor (0: the :class:`ObservationPD` teacher),
 #: ``singular`` the fraction of ``n_envs`` added as collection envs at phi0's near-singular
-#: corner, :func:`shipcourse.training.evaluation.singular_corner`; ``dagger`` rounds in which
+#: corner, :func:`ship_course_env.scenarios.singular_corner`; ``dagger`` rounds in which
 #: the clone acts, the teacher labels and the clone is refitted; PPO only; every episode's first
 #: ``start_steps`` samples count ``start_weight`` times in the fit).
 DEFAULTS: dict[str, float] = {
@@ -415,10 +415,46 @@ def concat(a: Rollouts, b: Rollouts) -> Rollouts:
     return Rollouts(**joined, crashes=a.crashes + b.crashes)
 
 
-def _corner(scenario: str) -> dict[str, Any]:
-    from ship_course_env.scenarios import randomized_variant
+def _teacher(
+    scenario: str, action_map: ActionMap, cfg: dict[str, float]
+) -> ObservationPD | ObservationTDC:
+    if cfg["tdc"] > 0:
+        return ObservationTDC.for_scenario(scenario, action_map, cfg)
+    return ObservationPD.for_scenario(
+        scenario,
+        action_map,
+        cfg["kp"],
+        cfg["kd"],
+        cfg["rate_scale"],
+        cfg["rate_limit"],
+        cfg["rate_cap"],
+    )
 
-    from .evaluation import singular_corner
+
+def _freeze_statistics(model: Any, data: Rollouts) -> Any:
+    """The model's VecNormalize (None: none), its observation statistics set to the teacher
+    rollouts' and frozen when it normalizes observations."""
+    vecnorm = model.get_vec_normalize_env()
+    if vecnorm is not None and vecnorm.norm_obs:
+        # The policy reads normalized observations: their statistics are the teacher rollouts',
+        # frozen from here on (running ones would move the inputs the clone was fitted on).
+        vecnorm.obs_rms.mean = data.obs.mean(axis=0).astype(np.float64)
+        vecnorm.obs_rms.var = data.obs.var(axis=0).astype(np.float64)
+        vecnorm.obs_rms.count = float(len(data.obs))
+        vecnorm.training = False
+    return vecnorm
+
+
+def _fit(model: Any, vecnorm: Any, data: Rollouts, cfg: dict[str, float], seed: int) -> dict:
+    """:func:`clone` on ``data`` as the policy reads it, episode starts weighted."""
+    scaled = vecnorm is not None and vecnorm.norm_obs
+    inputs = vecnorm.normalize_obs(data.obs) if scaled else data.obs
+    rows = data.repeated_starts(int(cfg["start_steps"]), int(cfg["start_weight"]))
+    return clone(model, inputs[rows], data.targets[rows], data.returns[rows], cfg, seed)
+
+
+def _corner(scenario: str) -> dict[str, Any]:
+    from ship_course_env.scenarios import randomized_variant, singular_corner
 
     return singular_corner(randomized_variant(scenario))
 
@@ -563,19 +599,7 @@ def warm_start(
     overrides = {"horizon": cfg["horizon"]} if cfg["horizon"] > 0 else {}
     if overrides:
         check_horizon(scenario, cfg["horizon"])
-    teacher: ObservationPD | ObservationTDC
-    if cfg["tdc"] > 0:
-        teacher = ObservationTDC.for_scenario(scenario, action_map, cfg)
-    else:
-        teacher = ObservationPD.for_scenario(
-            scenario,
-            action_map,
-            cfg["kp"],
-            cfg["kd"],
-            cfg["rate_scale"],
-            cfg["rate_limit"],
-            cfg["rate_cap"],
-        )
+    teacher = _teacher(scenario, action_map, cfg)
     started = time.process_time()
     # SAC's replay buffer takes one step of all its envs at a time: collect with as many.
     n_envs = int(model.n_envs if hasattr(model, "replay_buffer") else cfg["n_envs"])
@@ -599,31 +623,15 @@ def warm_start(
 
     data = gather(0, None)
     teacher_crashes = data.crashes
-    vecnorm = model.get_vec_normalize_env()
-    scaled = vecnorm is not None and vecnorm.norm_obs
-    if scaled:
-        # The policy reads normalized observations: their statistics are the teacher rollouts',
-        # frozen from here on (running ones would move the inputs the clone was fitted on).
-        vecnorm.obs_rms.mean = data.obs.mean(axis=0).astype(np.float64)
-        vecnorm.obs_rms.var = data.obs.var(axis=0).astype(np.float64)
-        vecnorm.obs_rms.count = float(len(data.obs))
-        vecnorm.training = False
-
-    def normalized(obs: np.ndarray) -> np.ndarray:
-        return vecnorm.normalize_obs(obs) if scaled else obs
-
-    rows = data.repeated_starts(int(cfg["start_steps"]), int(cfg["start_weight"]))
-    inputs = normalized(data.obs)
-    losses = clone(model, inputs[rows], data.targets[rows], data.returns[rows], cfg, seed)
+    vecnorm = _freeze_statistics(model, data)
+    losses = _fit(model, vecnorm, data, cfg, seed)
     student_crashes = []
     for round_ in range(1, int(cfg["dagger"]) + 1):
         # The clone acts, the teacher labels; the clone is refitted on everything so far.
         more = gather(round_, _student(model, vecnorm))
         student_crashes.append(more.crashes)
         data = concat(data, more)
-        fit = normalized(data.obs)
-        rows = data.repeated_starts(int(cfg["start_steps"]), int(cfg["start_weight"]))
-        losses = clone(model, fit[rows], data.targets[rows], data.returns[rows], cfg, seed + round_)
+        losses = _fit(model, vecnorm, data, cfg, seed + round_)
     if hasattr(model, "replay_buffer"):
         warm_up_critic(model, data, int(cfg["critic_steps"]))
     return {
