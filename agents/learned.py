@@ -196,7 +196,7 @@ class LearnedAgent(Agent):
         # metadata's observation_history, which the loader checks against the shapes).
         width = int(np.prod(single.shape))
         size = int(np.prod(space.shape))
-        if len(space.shape) != 1 or size % width or not 1 <= size // width:
+        if len(space.shape) != 1 or size % width or size < width:
             raise ValueError(
                 f"{self.path}: policy observation shape {space.shape} does not match "
                 f"the env's {single.shape} (nor a history of it)"

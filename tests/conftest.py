@@ -266,6 +266,18 @@ def replay_residual_agent(
     return seen, agent, train_env, info
 
 
+def train_script() -> Any:
+    """The repository's ``train.py`` loaded as a module (its ``main`` and ``run``)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "train", Path(__file__).parent.parent / "train.py"
+    )
+    train = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(train)
+    return train
+
+
 # ---- shared session fixtures ---------------------------------------------------------------------
 def _train(argv: list[str]) -> None:
     pytest.importorskip("stable_baselines3")

@@ -3,7 +3,6 @@ teacher and a policy that reads a history, from training to ``make_agent``."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -17,7 +16,6 @@ from ship_course_env.rollout import rollout_batch
 from ship_course_env.vector_env import ShipCourseVectorEnv
 from shipcourse.training.warm_start import ObservationTDC, settings
 
-ROOT = Path(__file__).resolve().parent.parent
 JERK = ActionMap(mode="jerk", scale=0.003)
 TDC = {"tdc": 0.9, "kp": 18850.0, "kd": 150.0, "rate_limit": 0.19, "rate_cap": 1.1}
 
@@ -141,12 +139,12 @@ def test_history_policy_trains_saves_and_acts(tmp_path: Path) -> None:
     """train.py with observation_history 2 and the TDC teacher: the saved policy records its
     depth, loads with make_agent on the standard env and acts; the metadata's depth must match
     its shapes."""
+    from conftest import train_script
+
     from agents import make_agent
     from ship_course_env.rollout import rollout
 
-    spec = importlib.util.spec_from_file_location("train", ROOT / "train.py")
-    train = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(train)
+    train = train_script()
     out = tmp_path / "run"
     argv = ["--algo", "ppo", "--scenario", "paper", "--vec", "native", "--env", "horizon=6.3",
             "--n-envs", "4", "--hp", "n_steps=64", "--hp", "batch_size=64", "--timesteps", "256",

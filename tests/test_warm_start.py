@@ -3,7 +3,6 @@ warm-started train.py run labelled as such."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -21,7 +20,6 @@ from shipcourse.training.warm_start import (
     settings,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
 ACCEL = ActionMap(mode="accel", scale=0.004)
 
 
@@ -175,9 +173,9 @@ def test_clone_fits_the_teacher() -> None:
 def test_warm_started_run_is_labelled(tmp_path: Path) -> None:
     """A train.py run with warm_start: the cloned policy is evaluated at step 0 and every saved
     policy's metadata carries the warm-start record (label, teacher, settings)."""
-    spec = importlib.util.spec_from_file_location("train", ROOT / "train.py")
-    train = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(train)
+    from conftest import train_script
+
+    train = train_script()
     out = tmp_path / "run"
     argv = ["--algo", "ppo", "--scenario", "paper", "--vec", "native", "--env", "horizon=0.2",
             "--n-envs", "4", "--hp", "n_steps=64", "--hp", "batch_size=64", "--timesteps", "256",
@@ -197,9 +195,9 @@ def test_warm_start_refuses_normalized_rewards_with_normalized_observations(
 ) -> None:
     """The clone's observation statistics are frozen after fitting, which would freeze the
     reward statistics too: normalized observations need norm_reward false."""
-    spec = importlib.util.spec_from_file_location("train", ROOT / "train.py")
-    train = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(train)
+    from conftest import train_script
+
+    train = train_script()
     argv = ["--algo", "ppo", "--scenario", "paper", "--env", "horizon=0.1", "--timesteps", "64",
             "--no-progress", "--out", str(tmp_path / "run"), "--hp", "normalize=true",
             "--hp", "warm_start={steps: 10}"]  # fmt: skip

@@ -252,6 +252,19 @@ class VecLearnerAction(VecEnvWrapper):
         return self.action_map.to_env(actions, obs, self._dt, self._rudder_max)
 
 
+def _history_array(name: str, dtype: type) -> property:
+    """The wrapper's ``history.NAME`` array, settable from plain data (the run state's restore)."""
+
+    def get(self: Any) -> np.ndarray:
+        return getattr(self.history, name)
+
+    def put(self: Any, value: Any) -> None:
+        shape = getattr(self.history, name).shape
+        setattr(self.history, name, np.array(value, dtype=dtype).reshape(shape))
+
+    return property(get, put)
+
+
 class VecObservationHistory(VecEnvWrapper):
     """The policy's observation with memory (:mod:`agents.observation_history`) for a whole SB3
     ``VecEnv``: it sits outside :class:`VecLearnerAction` (the action map reads the env's own
@@ -267,21 +280,8 @@ class VecObservationHistory(VecEnvWrapper):
         super().__init__(venv, observation_space=space)
 
     # The frames and fresh flags are the wrapper's step-to-step state (a checkpoint's run state).
-    @property
-    def frames(self) -> np.ndarray:
-        return self.history.frames
-
-    @frames.setter
-    def frames(self, value: np.ndarray) -> None:
-        self.history.frames = np.array(value, dtype=np.float64).reshape(self.history.frames.shape)
-
-    @property
-    def fresh(self) -> np.ndarray:
-        return self.history.fresh
-
-    @fresh.setter
-    def fresh(self, value: np.ndarray) -> None:
-        self.history.fresh = np.array(value, dtype=np.bool_).reshape(self.history.fresh.shape)
+    frames = _history_array("frames", np.float64)
+    fresh = _history_array("fresh", np.bool_)
 
     def reset(self) -> np.ndarray:
         self.history.restart()
